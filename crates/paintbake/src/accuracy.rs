@@ -1,0 +1,105 @@
+//! Accuracy against ground truth: baked atlases compared with a known surface colour.
+//!
+//! The demo's paintings are renderings of a procedural colour, so the correct value of
+//! every texel is that colour at the texel's surface point. This module measures PSNR per
+//! shade level over covered surface texels and the coverage of what the views see; the
+//! accuracy tests and `paintbake bench` both use it.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::atlas::TexelGeometry;
+use crate::bake::Baked;
+use crate::mesh::WorldGeometry;
+use crate::visibility::{SceneBvh, View, seen_texels};
+
+/// Accuracy of one shade level.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct LevelAccuracy {
+    pub shade: f32,
+    /// Root mean square error in linear light over covered interior texels.
+    pub rmse: f64,
+    /// Peak signal-to-noise ratio, dB, peak 1.0.
+    pub psnr: f64,
+    /// The 99th percentile of the per-texel largest channel error.
+    pub p99: f64,
+    pub texels: usize,
+}
+
+/// Accuracy of a whole bake.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Accuracy {
+    pub levels: Vec<LevelAccuracy>,
+    /// Interior texels some view sees (frustum, facing, unoccluded at its layer).
+    pub seen_texels: usize,
+    /// Fraction of those the bake covers.
+    pub coverage_of_seen: f64,
+}
+
+/// PSNR in dB of a root mean square error against peak 1.0.
+pub fn psnr(rmse: f64) -> f64 {
+    if rmse == 0.0 { f64::INFINITY } else { -20.0 * rmse.log10() }
+}
+
+/// Compares `baked` with `truth(position, shade)` at every covered interior texel.
+pub fn measure(
+    baked: &Baked,
+    texels: &TexelGeometry,
+    truth: &(dyn Fn(Vec3, f32) -> Vec3 + Sync),
+    seen_by_views: Option<(&SceneBvh, &WorldGeometry, &[View])>,
+) -> Accuracy {
+    let res = baked.resolution;
+    let interior: Vec<&crate::atlas::Texel> = texels.texels.iter().filter(|t| t.interior).collect();
+    let levels = baked
+        .levels
+        .iter()
+        .map(|level| {
+            let mut errors: Vec<(f64, f64)> = interior
+                .par_iter()
+                .filter(|t| baked.covered[(t.y * res + t.x) as usize])
+                .map(|t| {
+                    let got = level.texels[(t.y * res + t.x) as usize].truncate();
+                    let d = got - truth(t.position, level.shade);
+                    (d.length_squared() as f64 / 3.0, d.abs().max_element() as f64)
+                })
+                .collect();
+            let n = errors.len().max(1);
+            let mse = errors.iter().map(|e| e.0).sum::<f64>() / n as f64;
+            errors.sort_by(|a, b| a.1.total_cmp(&b.1));
+            let p99 = errors.get(errors.len() * 99 / 100).map_or(0.0, |e| e.1);
+            LevelAccuracy {
+                shade: level.shade,
+                rmse: mse.sqrt(),
+                psnr: psnr(mse.sqrt()),
+                p99,
+                texels: errors.len(),
+            }
+        })
+        .collect();
+
+    let (seen, covered_seen) = match seen_by_views {
+        Some((bvh, geometry, views)) => {
+            let mut seen = vec![false; texels.texels.len()];
+            for view in views {
+                for (s, v) in seen.iter_mut().zip(seen_texels(bvh, geometry, texels, view)) {
+                    *s |= v;
+                }
+            }
+            let mut count = 0;
+            let mut covered = 0;
+            for (t, s) in texels.texels.iter().zip(&seen) {
+                if t.interior && *s {
+                    count += 1;
+                    covered += baked.covered[(t.y * res + t.x) as usize] as usize;
+                }
+            }
+            (count, covered)
+        }
+        None => (baked.stats.surface_texels, baked.stats.covered_texels),
+    };
+    Accuracy {
+        levels,
+        seen_texels: seen,
+        coverage_of_seen: if seen > 0 { covered_seen as f64 / seen as f64 } else { 0.0 },
+    }
+}

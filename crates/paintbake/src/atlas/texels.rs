@@ -1,0 +1,267 @@
+//! UV-space rasterisation: the surface point behind every atlas texel.
+//!
+//! Each triangle is rasterised once per bake. A texel whose centre lies inside a UV
+//! triangle is an *interior* texel with that triangle's barycentrics. Texels within one
+//! texel (in x and y) of a triangle but outside every triangle are *edge* texels: bilinear
+//! filtering at points inside the chart reads them, so they get the nearest surface point
+//! of the nearest triangle and are baked like interior texels (DESIGN "rasterise once").
+//! The atlas is processed in bands of rows in parallel; triangles are binned by row range.
+
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+use crate::mesh::WorldGeometry;
+
+/// One atlas texel with its surface point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Texel {
+    pub x: u32,
+    pub y: u32,
+    pub triangle: u32,
+    /// Barycentric weights of vertices 1 and 2 (vertex 0 gets `1 - b.x - b.y`).
+    pub bary: Vec2,
+    pub position: Vec3,
+    /// Unit interpolated shading normal.
+    pub normal: Vec3,
+    /// Whether the texel centre lies inside its triangle (not an edge texel).
+    pub interior: bool,
+}
+
+/// Every texel the bake writes, in row-major order, and the lookup from atlas position.
+#[derive(Clone, Debug)]
+pub struct TexelGeometry {
+    pub resolution: u32,
+    pub texels: Vec<Texel>,
+    /// `index[y * resolution + x]` is the position in `texels`, or `u32::MAX` for none.
+    pub index: Vec<u32>,
+    /// Interior texels claimed by more than one triangle (overlapping UVs).
+    pub overlapping_texels: usize,
+}
+
+const BAND_ROWS: u32 = 32;
+const NONE: u32 = u32::MAX;
+
+impl TexelGeometry {
+    /// Rasterises every non-degenerate triangle of `geometry` at `resolution`².
+    pub fn rasterize(geometry: &WorldGeometry, resolution: u32) -> Self {
+        assert_eq!(geometry.uvs.len(), geometry.positions.len(), "atlas UVs must be assigned first");
+        let scale = resolution as f32;
+        let bands = resolution.div_ceil(BAND_ROWS) as usize;
+        let mut binned: Vec<Vec<u32>> = vec![Vec::new(); bands];
+        for (t, tri) in geometry.triangles.iter().enumerate() {
+            if geometry.face_normals[t] == Vec3::ZERO {
+                continue;
+            }
+            let uv = tri.map(|i| geometry.uvs[i as usize] * scale);
+            let area = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]);
+            if area.abs() < 1e-12 {
+                continue;
+            }
+            let y_min = uv.iter().map(|p| p.y).fold(f32::INFINITY, f32::min) - 1.0;
+            let y_max = uv.iter().map(|p| p.y).fold(f32::NEG_INFINITY, f32::max) + 1.0;
+            let first = ((y_min.max(0.0) as u32) / BAND_ROWS) as usize;
+            let last = ((y_max.clamp(0.0, scale - 1.0) as u32) / BAND_ROWS) as usize;
+            for band in binned.iter_mut().take(last.min(bands - 1) + 1).skip(first) {
+                band.push(t as u32);
+            }
+        }
+
+        let results: Vec<(Vec<Texel>, usize)> = binned
+            .par_iter()
+            .enumerate()
+            .map(|(band, triangles)| rasterize_band(geometry, resolution, band as u32, triangles))
+            .collect();
+
+        let mut texels = Vec::with_capacity(results.iter().map(|r| r.0.len()).sum());
+        let mut overlapping_texels = 0;
+        for (band_texels, overlaps) in results {
+            texels.extend(band_texels);
+            overlapping_texels += overlaps;
+        }
+        let mut index = vec![NONE; resolution as usize * resolution as usize];
+        for (i, t) in texels.iter().enumerate() {
+            index[(t.y * resolution + t.x) as usize] = i as u32;
+        }
+        TexelGeometry {
+            resolution,
+            texels,
+            index,
+            overlapping_texels,
+        }
+    }
+
+    /// The texel at an atlas position, if any.
+    pub fn at(&self, x: u32, y: u32) -> Option<&Texel> {
+        let i = self.index[(y * self.resolution + x) as usize];
+        (i != NONE).then(|| &self.texels[i as usize])
+    }
+
+    pub fn interior_count(&self) -> usize {
+        self.texels.iter().filter(|t| t.interior).count()
+    }
+}
+
+/// The best claim on one texel so far.
+#[derive(Clone, Copy)]
+struct Claim {
+    triangle: u32,
+    bary: Vec2,
+    /// 0 for interior texels, else the UV distance (in texels) to the triangle.
+    distance: f32,
+}
+
+fn rasterize_band(geometry: &WorldGeometry, resolution: u32, band: u32, triangles: &[u32]) -> (Vec<Texel>, usize) {
+    let y0 = band * BAND_ROWS;
+    let y1 = (y0 + BAND_ROWS).min(resolution);
+    let width = resolution as usize;
+    let mut claims: Vec<Option<Claim>> = vec![None; width * (y1 - y0) as usize];
+    let mut overlaps = 0;
+    let scale = resolution as f32;
+    for &t in triangles {
+        let tri = geometry.triangles[t as usize];
+        let [a, b, c] = tri.map(|i| geometry.uvs[i as usize] * scale);
+        let min = a.min(b).min(c) - Vec2::ONE;
+        let max = a.max(b).max(c) + Vec2::ONE;
+        let x_start = min.x.floor().max(0.0) as u32;
+        let x_end = (max.x.ceil() as i64).clamp(0, resolution as i64) as u32;
+        let y_start = (min.y.floor().max(0.0) as u32).max(y0);
+        let y_end = (max.y.ceil() as i64).clamp(0, y1 as i64) as u32;
+        let inv_area = 1.0 / (b - a).perp_dot(c - a);
+        for y in y_start..y_end {
+            for x in x_start..x_end {
+                let p = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let b1 = (p - a).perp_dot(c - a) * inv_area;
+                let b2 = (b - a).perp_dot(p - a) * inv_area;
+                let b0 = 1.0 - b1 - b2;
+                let slot = &mut claims[(y - y0) as usize * width + x as usize];
+                // A small tolerance keeps texels on shared edges interior for one of the
+                // two triangles without leaving cracks between them.
+                if b0 >= -1e-6 && b1 >= -1e-6 && b2 >= -1e-6 {
+                    match slot {
+                        Some(existing) if existing.distance == 0.0 => {
+                            let margin = 1e-3;
+                            if b0 > margin && b1 > margin && b2 > margin {
+                                overlaps += 1;
+                            }
+                        }
+                        _ => {
+                            *slot = Some(Claim {
+                                triangle: t,
+                                bary: Vec2::new(b1, b2),
+                                distance: 0.0,
+                            })
+                        }
+                    }
+                } else {
+                    let (bary, nearest) = closest_point_barycentric(p, a, b, c);
+                    let d = p - nearest;
+                    // Bilinear taps reach one texel in x and y from the sample point.
+                    if d.x.abs() < 1.0 && d.y.abs() < 1.0 {
+                        let distance = d.length().max(1e-9);
+                        if slot.is_none_or(|s| s.distance > distance) {
+                            *slot = Some(Claim {
+                                triangle: t,
+                                bary,
+                                distance,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    let mut texels = Vec::new();
+    for (i, claim) in claims.iter().enumerate() {
+        let Some(claim) = claim else { continue };
+        let x = (i % width) as u32;
+        let y = y0 + (i / width) as u32;
+        let tri = geometry.triangles[claim.triangle as usize];
+        let bary = claim.bary;
+        let w = [1.0 - bary.x - bary.y, bary.x, bary.y];
+        let position = (0..3).map(|k| geometry.positions[tri[k] as usize] * w[k]).sum();
+        let normal: Vec3 = (0..3).map(|k| geometry.normals[tri[k] as usize] * w[k]).sum();
+        let normal = normal
+            .try_normalize()
+            .unwrap_or(geometry.face_normals[claim.triangle as usize]);
+        texels.push(Texel {
+            x,
+            y,
+            triangle: claim.triangle,
+            bary,
+            position,
+            normal,
+            interior: claim.distance == 0.0,
+        });
+    }
+    (texels, overlaps)
+}
+
+/// The point of triangle abc nearest to p, and its barycentrics (weights of b and c).
+pub fn closest_point_barycentric(p: Vec2, a: Vec2, b: Vec2, c: Vec2) -> (Vec2, Vec2) {
+    // Candidates: the three edges (inside points are handled by the caller).
+    let mut best = (f32::INFINITY, Vec2::ZERO, Vec2::ZERO);
+    for (start, end, w_start, w_end) in [
+        (a, b, Vec2::ZERO, Vec2::X),
+        (b, c, Vec2::X, Vec2::Y),
+        (c, a, Vec2::Y, Vec2::ZERO),
+    ] {
+        let edge = end - start;
+        let len2 = edge.length_squared();
+        let s = if len2 > 0.0 { ((p - start).dot(edge) / len2).clamp(0.0, 1.0) } else { 0.0 };
+        let q = start + edge * s;
+        let d2 = (p - q).length_squared();
+        if d2 < best.0 {
+            best = (d2, w_start.lerp(w_end, s), q);
+        }
+    }
+    (best.1, best.2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Mesh;
+
+    fn quad(uv_scale: f32) -> WorldGeometry {
+        let positions = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+        ];
+        let uvs = vec![
+            Vec2::new(0.25, 0.25),
+            Vec2::new(0.25 + 0.5 * uv_scale, 0.25),
+            Vec2::new(0.25 + 0.5 * uv_scale, 0.25 + 0.5 * uv_scale),
+            Vec2::new(0.25, 0.25 + 0.5 * uv_scale),
+        ];
+        Mesh::single("quad", positions, vec![0, 1, 2, 0, 2, 3], Some(uvs)).world()
+    }
+
+    #[test]
+    fn a_quad_covers_its_texels_exactly_once_with_a_one_texel_rim() {
+        let g = TexelGeometry::rasterize(&quad(1.0), 64);
+        // The quad spans texels 16..48 in both axes: 32² interior texels.
+        assert_eq!(g.interior_count(), 32 * 32);
+        // The rim is one texel wide on each side, corners included.
+        assert_eq!(g.texels.len(), 34 * 34);
+        assert_eq!(g.overlapping_texels, 0);
+        let t = g.at(16, 16).unwrap();
+        assert!(t.interior);
+        // Texel centre (16.5, 16.5)/64 maps back to surface point ((16.5/64 - 0.25) * 2, ...).
+        let expected = (16.5 / 64.0 - 0.25) * 2.0;
+        assert!((t.position - Vec3::new(expected, expected, 0.0)).length() < 1e-5);
+        let rim = g.at(15, 20).unwrap();
+        assert!(!rim.interior);
+        assert!(rim.position.x.abs() < 1e-6, "edge texels clamp onto the surface");
+    }
+
+    #[test]
+    fn degenerate_triangles_get_no_texels() {
+        let positions = vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0];
+        let uvs = vec![Vec2::ZERO, Vec2::new(0.5, 0.0), Vec2::new(0.5, 0.5)];
+        let g = TexelGeometry::rasterize(&Mesh::single("line", positions, vec![0, 1, 2], Some(uvs)).world(), 32);
+        assert!(g.texels.is_empty());
+    }
+}

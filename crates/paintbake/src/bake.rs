@@ -1,0 +1,268 @@
+//! The bake: resampling every base-coat painting into the atlas and blending them
+//! (paper sections 4 and 4.1.2; SPEC "Semantics").
+//!
+//! For texel x with surface point p, painting j contributes with weight
+//! m_j(x) = visibility × mask × alpha, the mask being the user's image or the automatic
+//! 1 - α/α_m (paper section 4.4.2, α the angle between the normal and the ray to the eye).
+//! Each painting is evaluated at every shade value d of the union D of all base-coat
+//! shade values by its own interpolation (eq. 1-2, [`crate::painting::interpolate`]), and
+//! A_d(x) = Σ_j m_j t_j(d) / Σ_j m_j. Texels that no painting covers are counted and
+//! filled from covered neighbours; the gutter is then dilated over the whole atlas so
+//! bilinear taps and mip levels never read background.
+//!
+//! The bake core does no file IO: it takes decoded images and returns atlases.
+
+use std::time::Instant;
+
+use glam::{Vec3, Vec4};
+use rayon::prelude::*;
+
+use crate::atlas::dilate::dilate;
+use crate::atlas::TexelGeometry;
+use crate::mesh::WorldGeometry;
+use crate::painting::{PaintingImages, interpolate};
+use crate::scene::PaintingKind;
+use crate::visibility::{BvhPreset, SceneBvh, View, sights};
+
+/// Options of the bake, with documented defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakeOptions {
+    /// α_m of the automatic mask, degrees (default 85, from the scene's `shading`).
+    pub max_angle_deg: f32,
+    /// BVH build quality (default [`BvhPreset::MediumBuild`]).
+    pub bvh: BvhPreset,
+    /// Weight below which a texel counts as uncovered (default 1e-4: a texel seen only at
+    /// α within 0.01% of α_m is not trusted).
+    pub min_weight: f32,
+}
+
+impl Default for BakeOptions {
+    fn default() -> Self {
+        BakeOptions {
+            max_angle_deg: 85.0,
+            bvh: BvhPreset::MediumBuild,
+            min_weight: 1e-4,
+        }
+    }
+}
+
+impl BakeOptions {
+    /// Quick look while painting: the cheapest BVH build, otherwise the same results.
+    pub fn preview() -> Self {
+        BakeOptions {
+            bvh: BvhPreset::FastestBuild,
+            ..Default::default()
+        }
+    }
+}
+
+/// One painting handed to the bake.
+pub struct PaintingInput<'a> {
+    pub name: &'a str,
+    pub kind: PaintingKind,
+    pub view: View,
+    pub images: &'a PaintingImages,
+}
+
+/// One base-coat atlas: the blended paintings at one shade value.
+#[derive(Clone, Debug)]
+pub struct ShadeAtlas {
+    pub shade: f32,
+    /// Linear RGB with alpha 1, row-major, `resolution²` texels, gutters filled.
+    pub texels: Vec<Vec4>,
+}
+
+/// Per-painting figures for the report.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PaintingStats {
+    pub name: String,
+    /// Texels this painting gives weight to.
+    pub texels: usize,
+    pub seconds: f64,
+}
+
+/// Figures of one bake.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct BakeStats {
+    /// Texels whose centre lies on the surface.
+    pub surface_texels: usize,
+    /// Surface texels with weight from at least one painting.
+    pub covered_texels: usize,
+    /// `covered_texels / surface_texels`.
+    pub coverage: f64,
+    /// Surface texels no painting covers (filled from neighbours, marked in coverage).
+    pub uncovered_texels: usize,
+    /// Interior texels claimed by two UV triangles (overlapping UVs).
+    pub overlapping_texels: usize,
+    pub rays_cast: u64,
+    pub paintings: Vec<PaintingStats>,
+}
+
+/// The result of a bake.
+#[derive(Clone, Debug)]
+pub struct Baked {
+    pub resolution: u32,
+    /// Base atlases sorted by shade value.
+    pub levels: Vec<ShadeAtlas>,
+    /// Per atlas texel: the summed painting weight Σ m_j (0 where nothing covers it).
+    pub weight: Vec<f32>,
+    /// Per atlas texel: whether a painting covers it (surface texels only).
+    pub covered: Vec<bool>,
+    pub stats: BakeStats,
+}
+
+impl Baked {
+    /// The highest shade level: the lit painting plain glTF viewers show.
+    pub fn highest(&self) -> &ShadeAtlas {
+        self.levels.last().expect("a bake has at least one level")
+    }
+}
+
+/// The union D of the base paintings' shade values, sorted.
+pub fn shade_levels(paintings: &[PaintingInput]) -> Vec<f32> {
+    let mut levels: Vec<f32> = paintings
+        .iter()
+        .filter(|p| p.kind == PaintingKind::Base)
+        .flat_map(|p| p.images.shades.iter().map(|(d, _)| *d))
+        .collect();
+    levels.sort_by(f32::total_cmp);
+    levels.dedup();
+    levels
+}
+
+/// Bakes the base-coat paintings into one atlas per shade level. `on_painting` is called
+/// after each painting (for progress bars).
+pub fn bake(
+    geometry: &WorldGeometry,
+    texels: &TexelGeometry,
+    bvh: &SceneBvh,
+    paintings: &[PaintingInput],
+    options: &BakeOptions,
+    on_painting: &(dyn Fn(&str) + Sync),
+) -> Baked {
+    let levels = shade_levels(paintings);
+    let n = texels.texels.len();
+    let level_count = levels.len();
+    // Per texel, `level_count` entries: Σ m_j × premultiplied t_j(d); alpha is Σ m_j α_j(d).
+    let mut sums: Vec<Vec4> = vec![Vec4::ZERO; n * level_count];
+    let mut weight = vec![0f32; n];
+    let max_angle = options.max_angle_deg.to_radians();
+    let rays_before = bvh.rays_cast();
+    let mut painting_stats = Vec::new();
+
+    for painting in paintings.iter().filter(|p| p.kind == PaintingKind::Base) {
+        let start = Instant::now();
+        let seen = sights(bvh, geometry, texels, &painting.view);
+        let images = painting.images;
+        let grid = (painting.view.width, painting.view.height);
+        let count: usize = sums
+            .par_chunks_mut(level_count)
+            .zip(weight.par_iter_mut())
+            .zip(seen.par_iter())
+            .map_init(Vec::new, |samples, ((texel_sums, texel_weight), sight)| {
+                let Some(sight) = sight else { return 0 };
+                // The tap mask belongs to the view's pixel grid; images of another size
+                // (smaller shade images, masks) are filtered normally.
+                let sample = |image: &crate::imaging::LinearImage| {
+                    if (image.width, image.height) == grid {
+                        image.sample_bilinear_taps(sight.uv, sight.taps)
+                    } else {
+                        image.sample_bilinear(sight.uv)
+                    }
+                };
+                let mask = match &images.mask {
+                    Some(mask) => sample(mask).x,
+                    None => (1.0 - sight.angle / max_angle).max(0.0),
+                };
+                if mask <= 0.0 {
+                    return 0;
+                }
+                samples.clear();
+                samples.extend(images.shades.iter().map(|(d, image)| (*d, sample(image))));
+                let mut painted = false;
+                for (sum, &d) in texel_sums.iter_mut().zip(&levels) {
+                    let value = interpolate(samples, d) * mask;
+                    painted |= value.w > 0.0;
+                    *sum += value;
+                }
+                if painted {
+                    *texel_weight += mask;
+                }
+                painted as usize
+            })
+            .sum();
+        painting_stats.push(PaintingStats {
+            name: painting.name.to_string(),
+            texels: count,
+            seconds: start.elapsed().as_secs_f64(),
+        });
+        on_painting(painting.name);
+    }
+
+    let resolution = texels.resolution;
+    let size = (resolution * resolution) as usize;
+    let mut covered = vec![false; size];
+    let mut atlas_weight = vec![0f32; size];
+    let mut uncovered = 0;
+    let mut covered_count = 0;
+    for (i, t) in texels.texels.iter().enumerate() {
+        let at = (t.y * resolution + t.x) as usize;
+        let is_covered = sums[i * level_count..(i + 1) * level_count]
+            .iter()
+            .any(|s| s.w > options.min_weight);
+        if t.interior {
+            if is_covered {
+                covered_count += 1;
+            } else {
+                uncovered += 1;
+            }
+        }
+        covered[at] = is_covered;
+        atlas_weight[at] = weight[i];
+    }
+
+    let levels = levels
+        .iter()
+        .enumerate()
+        .map(|(level, &shade)| {
+            let mut atlas = vec![Vec4::ZERO; size];
+            let mut filled = vec![false; size];
+            for (i, t) in texels.texels.iter().enumerate() {
+                let at = (t.y * resolution + t.x) as usize;
+                let sum = sums[i * level_count + level];
+                if sum.w > options.min_weight {
+                    atlas[at] = (sum.truncate() / sum.w).extend(1.0);
+                    filled[at] = true;
+                }
+            }
+            // Uncovered surface texels and the gutter, filled from covered neighbours.
+            dilate(&mut atlas, &mut filled, resolution as usize, resolution as usize, None);
+            if filled.iter().any(|f| !f) {
+                // Nothing was covered at all: a flat mid grey is better than black holes.
+                for (v, f) in atlas.iter_mut().zip(&filled) {
+                    if !f {
+                        *v = Vec3::splat(0.5).extend(1.0);
+                    }
+                }
+            }
+            ShadeAtlas { shade, texels: atlas }
+        })
+        .collect();
+
+    let surface = covered_count + uncovered;
+    Baked {
+        resolution,
+        levels,
+        weight: atlas_weight,
+        covered,
+        stats: BakeStats {
+            surface_texels: surface,
+            covered_texels: covered_count,
+            coverage: if surface > 0 { covered_count as f64 / surface as f64 } else { 0.0 },
+            uncovered_texels: uncovered,
+            overlapping_texels: texels.overlapping_texels,
+            rays_cast: bvh.rays_cast() - rays_before,
+            paintings: painting_stats,
+        },
+    }
+}

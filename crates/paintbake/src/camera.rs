@@ -1,0 +1,186 @@
+//! Painting cameras: the pinhole or orthographic view an artist painted from.
+//!
+//! Conventions (SPEC "Conventions"): right-handed world, the camera looks from `eye`
+//! towards `at`, `up` picks the roll, `fov_y_deg` is the vertical field of view and the
+//! image's size gives the aspect. Image coordinates are normalised to [0,1]² with (0,0) at
+//! the top-left corner of the top-left pixel, so pixel centres of a W×H image sit at
+//! ((i + 0.5)/W, (j + 0.5)/H). Resolution-independent coordinates let the shade, mask,
+//! bump and shininess images of one painting differ in size but not in aspect.
+
+use glam::{Vec2, Vec3};
+
+/// How the camera projects.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// Perspective with the vertical field of view in radians.
+    Perspective { fov_y: f32 },
+    /// Orthographic with the visible height in world units.
+    Orthographic { height: f32 },
+}
+
+/// A painting camera with an orthonormal frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: Vec3,
+    pub at: Vec3,
+    pub up: Vec3,
+    pub projection: Projection,
+    /// Width over height of the painting images.
+    pub aspect: f32,
+    right: Vec3,
+    true_up: Vec3,
+    forward: Vec3,
+}
+
+/// A point projected into a camera's image.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Projected {
+    /// Normalised image coordinates, (0,0) top-left, (1,1) bottom-right.
+    pub uv: Vec2,
+    /// Distance along the viewing axis (positive in front of the camera).
+    pub depth: f32,
+}
+
+impl Camera {
+    /// Builds a camera; `None` when `eye == at`, `up` is parallel to the view direction, or
+    /// the projection or aspect is not a positive finite number.
+    pub fn new(eye: Vec3, at: Vec3, up: Vec3, projection: Projection, aspect: f32) -> Option<Self> {
+        let forward = (at - eye).try_normalize()?;
+        let right = forward.cross(up).try_normalize()?;
+        let true_up = right.cross(forward);
+        let valid_projection = match projection {
+            Projection::Perspective { fov_y } => fov_y > 0.0 && fov_y < std::f32::consts::PI,
+            Projection::Orthographic { height } => height > 0.0 && height.is_finite(),
+        };
+        if !(valid_projection && aspect > 0.0 && aspect.is_finite()) {
+            return None;
+        }
+        Some(Camera {
+            eye,
+            at,
+            up,
+            projection,
+            aspect,
+            right,
+            true_up,
+            forward,
+        })
+    }
+
+    /// The unit viewing direction, from eye towards at.
+    pub fn forward(&self) -> Vec3 {
+        self.forward
+    }
+
+    /// Half the image's extent at unit depth (perspective) or in world units
+    /// (orthographic), horizontally and vertically.
+    fn half_extent(&self) -> Vec2 {
+        let half_height = match self.projection {
+            Projection::Perspective { fov_y } => (fov_y * 0.5).tan(),
+            Projection::Orthographic { height } => height * 0.5,
+        };
+        Vec2::new(half_height * self.aspect, half_height)
+    }
+
+    /// Projects a world point; `None` behind the eye (or on its plane).
+    pub fn project(&self, p: Vec3) -> Option<Projected> {
+        let d = p - self.eye;
+        let depth = d.dot(self.forward);
+        let lateral = Vec2::new(d.dot(self.right), d.dot(self.true_up));
+        let plane = match self.projection {
+            Projection::Perspective { .. } => {
+                if depth <= 0.0 {
+                    return None;
+                }
+                lateral / depth
+            }
+            Projection::Orthographic { .. } => lateral,
+        };
+        let ndc = plane / self.half_extent();
+        Some(Projected {
+            uv: Vec2::new(0.5 + 0.5 * ndc.x, 0.5 - 0.5 * ndc.y),
+            depth,
+        })
+    }
+
+    /// The ray through normalised image coordinates `uv`: origin and unit direction.
+    pub fn ray(&self, uv: Vec2) -> (Vec3, Vec3) {
+        let ndc = Vec2::new(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0) * self.half_extent();
+        match self.projection {
+            Projection::Perspective { .. } => {
+                let dir = (self.forward + self.right * ndc.x + self.true_up * ndc.y).normalize();
+                (self.eye, dir)
+            }
+            Projection::Orthographic { .. } => {
+                (self.eye + self.right * ndc.x + self.true_up * ndc.y, self.forward)
+            }
+        }
+    }
+
+    /// Unit direction from `p` towards the camera (the eye, or against the view axis).
+    pub fn to_camera(&self, p: Vec3) -> Vec3 {
+        match self.projection {
+            Projection::Perspective { .. } => (self.eye - p).normalize_or_zero(),
+            Projection::Orthographic { .. } => -self.forward,
+        }
+    }
+
+    /// The world-space size of one image pixel at `depth`, for an image `height_px` tall.
+    pub fn pixel_size_at(&self, depth: f32, height_px: u32) -> f32 {
+        let extent = 2.0 * self.half_extent().y / height_px as f32;
+        match self.projection {
+            Projection::Perspective { .. } => extent * depth,
+            Projection::Orthographic { .. } => extent,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn camera() -> Camera {
+        Camera::new(
+            Vec3::new(0.0, 0.5, 3.0),
+            Vec3::new(0.0, 0.5, 0.0),
+            Vec3::Y,
+            Projection::Perspective { fov_y: 40f32.to_radians() },
+            1.5,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn at_projects_to_the_image_centre_and_up_is_up() {
+        let c = camera();
+        let centre = c.project(c.at).unwrap();
+        assert!((centre.uv - Vec2::splat(0.5)).length() < 1e-6);
+        assert!((centre.depth - 3.0).abs() < 1e-6);
+        // A point above `at` lands in the upper half (smaller v), right of it in the right half.
+        assert!(c.project(c.at + Vec3::Y * 0.1).unwrap().uv.y < 0.5);
+        assert!(c.project(c.at + Vec3::X * 0.1).unwrap().uv.x > 0.5);
+    }
+
+    #[test]
+    fn rays_and_projection_invert_each_other() {
+        for projection in [
+            Projection::Perspective { fov_y: 0.7 },
+            Projection::Orthographic { height: 2.0 },
+        ] {
+            let c = Camera::new(Vec3::new(1.0, 2.0, 3.0), Vec3::ZERO, Vec3::Y, projection, 0.75).unwrap();
+            for uv in [Vec2::new(0.1, 0.2), Vec2::new(0.9, 0.5), Vec2::new(0.5, 0.99)] {
+                let (o, d) = c.ray(uv);
+                let back = c.project(o + d * 2.5).unwrap();
+                assert!((back.uv - uv).length() < 1e-5, "{projection:?} {uv} -> {}", back.uv);
+            }
+        }
+    }
+
+    #[test]
+    fn degenerate_cameras_are_refused() {
+        let p = Projection::Perspective { fov_y: 0.7 };
+        assert!(Camera::new(Vec3::ONE, Vec3::ONE, Vec3::Y, p, 1.0).is_none());
+        assert!(Camera::new(Vec3::Y, Vec3::ZERO, Vec3::Y, p, 1.0).is_none());
+        assert!(Camera::new(Vec3::Z, Vec3::ZERO, Vec3::Y, Projection::Perspective { fov_y: 0.0 }, 1.0).is_none());
+    }
+}

@@ -1,0 +1,353 @@
+//! The built-in demo scene, made entirely in code: a lathed vase with two handles.
+//!
+//! Like the paper's vase (Figures 1, 3 and 4) it occludes itself: the handles hide part
+//! of the body, so besides six layer-0 views (four sides, top, bottom) it has layer-1
+//! views through the handles (paper section 3, "strip off layers"). Its paintings are
+//! synthesised by rendering a procedural surface colour from each camera at shade values
+//! 0, 0.5 and 1 ([`surface_colour`]); the same function evaluated at a texel's surface
+//! point is the ground truth the accuracy tests compare the baked atlases with.
+
+use std::f32::consts::{PI, TAU};
+use std::path::{Path, PathBuf};
+
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+use crate::camera::{Camera, Projection};
+use crate::error::Result;
+use crate::export::{encode_png_srgb, mesh_glb};
+use crate::io::write_all_atomic;
+use crate::mesh::Mesh;
+use crate::render::render_view;
+use crate::scene::{AtlasSection, CameraSpec, PaintingKind, PaintingSpec, SceneFile, ShadeSpec, ShadingSection, UvSource};
+use crate::visibility::{BvhPreset, SceneBvh, View};
+
+/// Settings of the demo scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DemoOptions {
+    /// Side of the square painting images, pixels (default 768).
+    pub painting_size: u32,
+    /// Atlas resolution written into the scene (default 1024: about the paintings' pixel
+    /// density on the vase).
+    pub resolution: u32,
+    /// Around-the-axis segments of the lathe (default 96).
+    pub segments: u32,
+}
+
+impl Default for DemoOptions {
+    fn default() -> Self {
+        DemoOptions {
+            painting_size: 768,
+            resolution: 1024,
+            segments: 96,
+        }
+    }
+}
+
+impl DemoOptions {
+    /// A small version for quick tests: 256² paintings, 256² atlas.
+    pub fn small() -> Self {
+        DemoOptions {
+            painting_size: 256,
+            resolution: 256,
+            segments: 48,
+        }
+    }
+}
+
+/// The demo's shade values.
+pub const SHADES: [f32; 3] = [0.0, 0.5, 1.0];
+
+/// Period of the finest procedural detail, metres: about twenty texels of the default
+/// 1024² atlas on the vase, so a one-texel misregistration shows in the PSNR.
+pub const DETAIL_PERIOD: f32 = 0.04;
+
+/// The vase's radius at height y (0 at the foot, 1 at the lip).
+fn profile(y: f32) -> f32 {
+    0.16 + 0.12 * (-((y - 0.35) / 0.22).powi(2)).exp() + 0.05 * (-((y - 1.0) / 0.08).powi(2)).exp()
+}
+
+/// The vase: a closed lathed body (foot and lid caps) and two tube handles whose ends
+/// sink into the body, ~15k triangles at the default 96 segments. It has no UVs.
+pub fn vase_mesh(segments: u32) -> Mesh {
+    let segments = segments.max(8);
+    let rings = segments * 2 / 3;
+    let mut positions = Vec::new();
+    let mut normals = Vec::new();
+    let mut indices = Vec::new();
+
+    // Body: rings of `segments` vertices (no seam duplicate: normals stay smooth; the
+    // unwrapper cuts its own seams).
+    let body_start = positions.len() as u32;
+    for r in 0..=rings {
+        let y = r as f32 / rings as f32;
+        let radius = profile(y);
+        let slope = (profile(y + 1e-3) - profile(y - 1e-3)) / 2e-3;
+        for s in 0..segments {
+            let a = s as f32 / segments as f32 * TAU;
+            let (sin, cos) = a.sin_cos();
+            positions.push(Vec3::new(radius * cos, y, radius * sin));
+            // The profile's outward normal: (1, -dr/dy) in the (radial, y) plane.
+            normals.push(Vec3::new(cos, -slope, sin).normalize());
+        }
+    }
+    for r in 0..rings {
+        for s in 0..segments {
+            let i = |rr: u32, ss: u32| body_start + rr * segments + ss % segments;
+            let (a, b, c, d) = (i(r, s), i(r, s + 1), i(r + 1, s + 1), i(r + 1, s));
+            // Counter-clockwise seen from outside.
+            indices.extend([a, c, b, a, d, c]);
+        }
+    }
+    // Caps with their own flat-normal vertices, so the rims stay sharp.
+    for (y, normal) in [(0.0f32, -Vec3::Y), (1.0, Vec3::Y)] {
+        let centre = positions.len() as u32;
+        positions.push(Vec3::new(0.0, y, 0.0));
+        normals.push(normal);
+        let radius = profile(y);
+        for s in 0..segments {
+            let a = s as f32 / segments as f32 * TAU;
+            positions.push(Vec3::new(radius * a.cos(), y, radius * a.sin()));
+            normals.push(normal);
+        }
+        for s in 0..segments {
+            let (p, q) = (centre + 1 + s, centre + 1 + (s + 1) % segments);
+            if normal.y > 0.0 {
+                indices.extend([centre, q, p]);
+            } else {
+                indices.extend([centre, p, q]);
+            }
+        }
+    }
+    // Handles: tubes along cubic Bézier arcs in the XY plane, one on each side.
+    for side in [1.0f32, -1.0] {
+        let control = [
+            Vec2::new(0.12, 0.78),
+            Vec2::new(0.50, 0.80),
+            Vec2::new(0.52, 0.38),
+            Vec2::new(0.24, 0.34),
+        ];
+        let along = segments / 2;
+        let around = (segments / 6).max(6);
+        let tube = 0.035;
+        let start = positions.len() as u32;
+        for k in 0..=along {
+            let t = k as f32 / along as f32;
+            let (point, tangent) = bezier(&control, t);
+            let centre = Vec3::new(side * point.x, point.y, 0.0);
+            let tangent = Vec3::new(side * tangent.x, tangent.y, 0.0).normalize();
+            let binormal = Vec3::Z;
+            let normal = binormal.cross(tangent).normalize();
+            for j in 0..around {
+                let a = j as f32 / around as f32 * TAU;
+                let n = normal * a.cos() + binormal * a.sin();
+                positions.push(centre + n * tube);
+                normals.push(n);
+            }
+        }
+        for k in 0..along {
+            for j in 0..around {
+                let i = |kk: u32, jj: u32| start + kk * around + jj % around;
+                let (a, b, c, d) = (i(k, j), i(k, j + 1), i(k + 1, j + 1), i(k + 1, j));
+                // The frame (normal, binormal, tangent) is right-handed on both sides, so
+                // one winding faces outwards on both.
+                indices.extend([a, b, c, a, c, d]);
+            }
+        }
+    }
+    let mut mesh = Mesh::single("vase", positions, indices, None);
+    mesh.parts[0].normals = normals;
+    mesh
+}
+
+fn bezier(c: &[Vec2; 4], t: f32) -> (Vec2, Vec2) {
+    let u = 1.0 - t;
+    let point = c[0] * u * u * u + c[1] * 3.0 * u * u * t + c[2] * 3.0 * u * t * t + c[3] * t * t * t;
+    let tangent = (c[1] - c[0]) * 3.0 * u * u + (c[2] - c[1]) * 6.0 * u * t + (c[3] - c[2]) * 3.0 * t * t;
+    (point, tangent)
+}
+
+/// The procedural lit colour at a surface point, linear RGB in [0,1]: smooth bands with
+/// detail down to [`DETAIL_PERIOD`].
+pub fn lit_colour(p: Vec3) -> Vec3 {
+    let k = TAU / DETAIL_PERIOD;
+    let fine = (k * p.x).sin() * (k * p.y).sin() * (k * p.z).cos();
+    let bands = (TAU * p.y / 0.25 + 3.0 * (p.x + p.z)).sin();
+    let swirl = (TAU * (p.x * 2.0 - p.z * 3.0 + p.y)).sin();
+    let g = (0.5 + 0.25 * bands + 0.15 * fine + 0.1 * swirl).clamp(0.0, 1.0);
+    let warm = Vec3::new(0.80, 0.36, 0.16);
+    let cool = Vec3::new(0.16, 0.46, 0.72);
+    warm.lerp(cool, g)
+}
+
+/// The procedural surface colour at shade value `shade` (the demo's paintings at 0, 0.5
+/// and 1 are this at those values): dark is a cool, deep version of the lit colour.
+pub fn surface_colour(p: Vec3, shade: f32) -> Vec3 {
+    let lit = lit_colour(p);
+    let dark = lit * 0.12 + Vec3::new(0.01, 0.012, 0.04);
+    let half = lit * 0.45 + Vec3::new(0.02, 0.015, 0.03);
+    if shade <= 0.5 {
+        dark.lerp(half, shade / 0.5)
+    } else {
+        half.lerp(lit, (shade - 0.5) / 0.5)
+    }
+}
+
+/// A demo painting camera.
+#[derive(Clone, Copy, Debug)]
+pub struct DemoView {
+    pub name: &'static str,
+    pub eye: Vec3,
+    pub at: Vec3,
+    pub up: Vec3,
+    pub layer: u32,
+}
+
+/// The demo's painting cameras: six layer-0 views around the vase; four that look past
+/// the body into each handle's opening, where the handles' inner sides face the body;
+/// and two layer-1 views that peel the handles to reach the body behind them.
+pub fn demo_views() -> Vec<DemoView> {
+    let d = 3.2;
+    let c = demo_target();
+    let view = |name, eye, at, up, layer| DemoView { name, eye, at, up, layer };
+    let mut views = vec![
+        view("front", c + Vec3::Z * d, c, Vec3::Y, 0),
+        view("back", c - Vec3::Z * d, c, Vec3::Y, 0),
+        view("right", c + Vec3::X * d, c, Vec3::Y, 0),
+        view("left", c - Vec3::X * d, c, Vec3::Y, 0),
+        view("top", c + Vec3::Y * d, c, -Vec3::Z, 0),
+        view("bottom", c - Vec3::Y * d, c, Vec3::Z, 0),
+    ];
+    // Each handle's inner side faces the body; it is seen from the opposite side of the
+    // vase, past the body, at about 60 degrees.
+    let names = [
+        ["right_handle_inside_front", "right_handle_inside_back"],
+        ["left_handle_inside_front", "left_handle_inside_back"],
+    ];
+    for (side, names) in [1.0f32, -1.0].into_iter().zip(names) {
+        let handle = Vec3::new(side * 0.36, 0.56, 0.0);
+        for (z, name) in [1.0f32, -1.0].into_iter().zip(names) {
+            let direction = Vec3::new(-side * 0.55, 0.0, z * 0.83).normalize();
+            views.push(view(name, handle + direction * d, handle, Vec3::Y, 0));
+        }
+    }
+    views.push(view("right_behind_handle", c + Vec3::X * d, c, Vec3::Y, 1));
+    views.push(view("left_behind_handle", c - Vec3::X * d, c, Vec3::Y, 1));
+    views
+}
+
+fn demo_target() -> Vec3 {
+    Vec3::new(0.0, 0.55, 0.0)
+}
+
+/// The vertical field of view of every demo camera, degrees.
+pub const DEMO_FOV_DEG: f32 = 24.0;
+
+/// Writes the demo scene into `dir`: mesh.glb, one PNG per painting and shade value, and
+/// scene.toml. Returns the scene file's path.
+pub fn write_demo(dir: &Path, options: &DemoOptions) -> Result<PathBuf> {
+    let mesh = vase_mesh(options.segments);
+    let geometry = mesh.world();
+    let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
+    let size = options.painting_size;
+    let mut files: Vec<(PathBuf, Vec<u8>)> = vec![(dir.join("mesh.glb"), mesh_glb(&mesh)?)];
+
+    let views = demo_views();
+    let rendered: Vec<Vec<(String, Vec<u8>)>> = views
+        .par_iter()
+        .map(|v| {
+            let camera = Camera::new(v.eye, v.at, v.up, Projection::Perspective { fov_y: DEMO_FOV_DEG.to_radians() }, 1.0)
+                .expect("demo cameras are valid");
+            let view = View {
+                camera,
+                width: size,
+                height: size,
+                layer: v.layer,
+                occlusion: true,
+            };
+            SHADES
+                .iter()
+                .map(|&shade| {
+                    let image = render_view(&bvh, &geometry, &view, &|p, _| surface_colour(p, shade), Vec3::splat(0.18));
+                    let png = encode_png_srgb(&image.pixels, size, size)?;
+                    Ok((format!("{}_{}.png", v.name, shade_label(shade)), png))
+                })
+                .collect::<Result<Vec<_>>>()
+        })
+        .collect::<Result<_>>()?;
+
+    let mut paintings = Vec::new();
+    for (v, images) in views.iter().zip(rendered) {
+        let shades = SHADES
+            .iter()
+            .zip(&images)
+            .map(|(&value, (file, _))| ShadeSpec {
+                value,
+                image: file.clone(),
+            })
+            .collect();
+        for (file, png) in images {
+            files.push((dir.join(file), png));
+        }
+        paintings.push(PaintingSpec {
+            name: v.name.to_string(),
+            kind: PaintingKind::Base,
+            layer: v.layer,
+            camera: CameraSpec {
+                eye: v.eye.to_array(),
+                at: v.at.to_array(),
+                up: v.up.to_array(),
+                fov_y_deg: Some(DEMO_FOV_DEG),
+                ortho_height: None,
+            },
+            shades,
+            mask: None,
+            bump: None,
+            shininess: None,
+            cutoff: None,
+            falloff: None,
+            mips: Vec::new(),
+            occlusion: true,
+        });
+    }
+    let scene = SceneFile {
+        mesh: "mesh.glb".into(),
+        atlas: AtlasSection {
+            uv: UvSource::Auto,
+            resolution: options.resolution,
+            padding: 4,
+        },
+        shading: ShadingSection::default(),
+        paintings,
+        lights: Vec::new(),
+        ambient: None,
+    };
+    let scene_path = dir.join("scene.toml");
+    let header = "# The paintbake demo: a two-handled vase painted from twelve views at three shade values.\n# Written by `paintbake demo`; bake it with `paintbake bake scene.toml -o vase.glb`.\n\n";
+    files.push((scene_path.clone(), format!("{header}{}", scene.to_toml()).into_bytes()));
+    write_all_atomic(&files)?;
+    Ok(scene_path)
+}
+
+fn shade_label(shade: f32) -> String {
+    match shade {
+        s if s == 0.0 => "dark".into(),
+        s if s == 1.0 => "lit".into(),
+        s if s == 0.5 => "half".into(),
+        s => format!("{:03}", (s * 100.0).round() as u32),
+    }
+}
+
+/// The vase's surface area, for sanity checks of atlas utilisation.
+pub fn approximate_area() -> f32 {
+    // Lateral area of the lathe by numerical integration of 2πr ds.
+    let steps = 1000;
+    let mut area = 0.0;
+    for i in 0..steps {
+        let (y0, y1) = (i as f32 / steps as f32, (i + 1) as f32 / steps as f32);
+        let (r0, r1) = (profile(y0), profile(y1));
+        let ds = ((y1 - y0).powi(2) + (r1 - r0).powi(2)).sqrt();
+        area += PI * (r0 + r1) * ds;
+    }
+    area + PI * (profile(0.0).powi(2) + profile(1.0).powi(2))
+}

@@ -1,0 +1,325 @@
+//! Writing the baked asset: .glb (or .gltf + files), atlases as PNG and EXR, coverage.
+//!
+//! The glTF keeps the input's nodes, with one new mesh per mesh-bearing node (so that
+//! each instance owns its atlas region), TEXCOORD_0 = atlas UVs and one material whose
+//! core `baseColorTexture` is the highest shade level, so plain viewers show the lit
+//! painting. The `PAINTBAKE_painted_shading` extension (SPEC "Output") carries every shade
+//! level; it is listed in `extensionsUsed` only, never in `extensionsRequired`. Only what
+//! the scene uses is written. Encoding is pure; [`crate::io`] does the atomic writes.
+
+use glam::{Vec2, Vec3, Vec4};
+use serde_json::{Value, json};
+
+use crate::bake::Baked;
+use crate::error::{Error, Result};
+use crate::imaging::linear_to_srgb8;
+use crate::mesh::Mesh;
+use crate::scene::BlendMode;
+
+/// The extension's name, as registered in `extensionsUsed`.
+pub const EXTENSION: &str = "PAINTBAKE_painted_shading";
+
+/// What goes into the exported file besides the mesh and atlases.
+#[derive(Clone, Debug)]
+pub struct ExportSettings {
+    pub blend: BlendMode,
+    /// The default specular exponent (`shininessFactor`).
+    pub shininess: f32,
+}
+
+/// A glTF document with its binary payload, before choosing .glb or .gltf packaging.
+#[derive(Clone, Debug)]
+pub struct GltfAsset {
+    pub json: Value,
+    /// The binary buffer: geometry, then (for .glb) images.
+    pub bin: Vec<u8>,
+}
+
+/// Encodes a linear atlas as an 8-bit sRGB RGB PNG.
+pub fn encode_png_srgb(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
+    let rgb: Vec<u8> = texels
+        .iter()
+        .flat_map(|t| [linear_to_srgb8(t.x), linear_to_srgb8(t.y), linear_to_srgb8(t.z)])
+        .collect();
+    encode_png(&rgb, width, height, image::ExtendedColorType::Rgb8)
+}
+
+/// Encodes single-channel linear values in [0,1] as an 8-bit grey PNG (no sRGB curve).
+pub fn encode_png_grey(values: &[f32], width: u32, height: u32) -> Result<Vec<u8>> {
+    let grey: Vec<u8> = values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8).collect();
+    encode_png(&grey, width, height, image::ExtendedColorType::L8)
+}
+
+fn encode_png(data: &[u8], width: u32, height: u32, color: image::ExtendedColorType) -> Result<Vec<u8>> {
+    use image::ImageEncoder;
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut out)
+        .write_image(data, width, height, color)
+        .map_err(|e| Error::invalid("png", e.to_string()))?;
+    Ok(out)
+}
+
+/// Encodes linear RGBA floats as an OpenEXR file.
+pub fn encode_exr(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
+    use image::ImageEncoder;
+    let data: Vec<f32> = texels.iter().flat_map(|t| t.to_array()).collect();
+    let mut out = std::io::Cursor::new(Vec::new());
+    image::codecs::openexr::OpenExrEncoder::new(&mut out)
+        .write_image(bytemuck_f32(&data), width, height, image::ExtendedColorType::Rgba32F)
+        .map_err(|e| Error::invalid("exr", e.to_string()))?;
+    Ok(out.into_inner())
+}
+
+fn bytemuck_f32(data: &[f32]) -> &[u8] {
+    // SAFETY: f32 has no padding and any byte pattern of it is a valid u8 sequence.
+    unsafe { std::slice::from_raw_parts(data.as_ptr() as *const u8, std::mem::size_of_val(data)) }
+}
+
+/// The coverage image: 1 where a painting covers the texel, 0 elsewhere.
+pub fn coverage_values(baked: &Baked) -> Vec<f32> {
+    baked.covered.iter().map(|&c| if c { 1.0 } else { 0.0 }).collect()
+}
+
+/// Builds the asset. Images are given as PNG bytes in texture order: index 0 is the
+/// highest shade level, then the other levels from the lowest up, then coverage.
+pub fn build(mesh: &Mesh, baked: &Baked, settings: &ExportSettings) -> Result<(GltfAsset, Vec<Vec<u8>>)> {
+    let res = baked.resolution;
+    let mut pngs = vec![encode_png_srgb(&baked.highest().texels, res, res)?];
+    let mut shade_levels = Vec::new();
+    let top = baked.levels.len() - 1;
+    for (i, level) in baked.levels.iter().enumerate() {
+        let texture = if i == top {
+            0
+        } else {
+            pngs.push(encode_png_srgb(&level.texels, res, res)?);
+            pngs.len() - 1
+        };
+        shade_levels.push(json!({ "shade": level.shade, "texture": { "index": texture } }));
+    }
+    pngs.push(encode_png_grey(&coverage_values(baked), res, res)?);
+    let coverage_texture = pngs.len() - 1;
+
+    let mut writer = BufferWriter::default();
+    let (nodes, meshes) = write_nodes(mesh, &mut writer, Some(0))?;
+
+    let extension = json!({
+        "shadeLevels": shade_levels,
+        "blend": settings.blend.as_str(),
+        "shininessFactor": settings.shininess,
+        "coverageTexture": { "index": coverage_texture },
+    });
+    let material = json!({
+        "name": "paintbake",
+        "pbrMetallicRoughness": {
+            "baseColorTexture": { "index": 0 },
+            "metallicFactor": 0.0,
+            "roughnessFactor": 1.0
+        },
+        "extensions": { EXTENSION: extension }
+    });
+    let textures: Vec<Value> = (0..pngs.len()).map(|i| json!({ "sampler": 0, "source": i })).collect();
+    let json = json!({
+        "asset": { "version": "2.0", "generator": concat!("paintbake ", env!("CARGO_PKG_VERSION")) },
+        "extensionsUsed": [EXTENSION],
+        "scene": 0,
+        "scenes": [{ "nodes": mesh.roots }],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": [material],
+        "textures": textures,
+        // Trilinear filtering and clamped edges: atlases do not tile.
+        "samplers": [{ "magFilter": 9729, "minFilter": 9987, "wrapS": 33071, "wrapT": 33071 }],
+        "accessors": writer.accessors,
+        "bufferViews": writer.views,
+    });
+    Ok((GltfAsset { json, bin: writer.bin }, pngs))
+}
+
+/// Writes the node tree and one mesh per mesh-bearing node; primitives use `material`.
+fn write_nodes(mesh: &Mesh, writer: &mut BufferWriter, material: Option<usize>) -> Result<(Vec<Value>, Vec<Value>)> {
+    let mut meshes = Vec::new();
+    let mut nodes = Vec::new();
+    for node in &mesh.nodes {
+        let mut json_node = serde_json::Map::new();
+        if let Some(name) = &node.name {
+            json_node.insert("name".into(), json!(name));
+        }
+        if node.local_from_parent != glam::Mat4::IDENTITY {
+            json_node.insert("matrix".into(), json!(node.local_from_parent.to_cols_array()));
+        }
+        if !node.children.is_empty() {
+            json_node.insert("children".into(), json!(node.children));
+        }
+        if !node.parts.is_empty() {
+            let mut primitives = Vec::new();
+            for &p in &node.parts {
+                let part = &mesh.parts[p];
+                let mut attributes = serde_json::Map::new();
+                attributes.insert("POSITION".into(), json!(writer.vec3(&part.positions, true)));
+                attributes.insert("NORMAL".into(), json!(writer.vec3(&part.normals, false)));
+                match (&part.uvs, material) {
+                    (Some(uvs), _) => {
+                        attributes.insert("TEXCOORD_0".into(), json!(writer.vec2(uvs)));
+                    }
+                    (None, Some(_)) => {
+                        return Err(Error::atlas(format!("{} has no atlas UVs to export", part.label)));
+                    }
+                    (None, None) => {}
+                }
+                let indices = writer.indices(&part.indices, part.positions.len());
+                let mut primitive = json!({ "attributes": attributes, "indices": indices, "mode": 4 });
+                if let Some(m) = material {
+                    primitive["material"] = json!(m);
+                }
+                primitives.push(primitive);
+            }
+            json_node.insert("mesh".into(), json!(meshes.len()));
+            meshes.push(json!({ "name": node.name.clone().unwrap_or_default(), "primitives": primitives }));
+        }
+        nodes.push(Value::Object(json_node));
+    }
+    Ok((nodes, meshes))
+}
+
+/// A .glb of the geometry alone (nodes, positions, normals, UVs where present), as the
+/// demo writes its mesh and `init` will write unwrapped meshes.
+pub fn mesh_glb(mesh: &Mesh) -> Result<Vec<u8>> {
+    let mut writer = BufferWriter::default();
+    let (nodes, meshes) = write_nodes(mesh, &mut writer, None)?;
+    let json = json!({
+        "asset": { "version": "2.0", "generator": concat!("paintbake ", env!("CARGO_PKG_VERSION")) },
+        "scene": 0,
+        "scenes": [{ "nodes": mesh.roots }],
+        "nodes": nodes,
+        "meshes": meshes,
+        "accessors": writer.accessors,
+        "bufferViews": writer.views,
+    });
+    Ok(to_glb(&GltfAsset { json, bin: writer.bin }, &[]))
+}
+
+/// Packages as a binary .glb with the images embedded in the BIN chunk.
+pub fn to_glb(asset: &GltfAsset, pngs: &[Vec<u8>]) -> Vec<u8> {
+    let mut json = asset.json.clone();
+    let mut bin = asset.bin.clone();
+    let mut views = json["bufferViews"].as_array().cloned().unwrap_or_default();
+    let mut images = Vec::new();
+    for png in pngs {
+        align4(&mut bin);
+        views.push(json!({ "buffer": 0, "byteOffset": bin.len(), "byteLength": png.len() }));
+        images.push(json!({ "bufferView": views.len() - 1, "mimeType": "image/png" }));
+        bin.extend_from_slice(png);
+    }
+    align4(&mut bin);
+    json["bufferViews"] = Value::Array(views);
+    if !images.is_empty() {
+        json["images"] = Value::Array(images);
+    }
+    json["buffers"] = json!([{ "byteLength": bin.len() }]);
+
+    let mut json_bytes = serde_json::to_vec(&json).expect("JSON always serialises");
+    while json_bytes.len() % 4 != 0 {
+        json_bytes.push(b' ');
+    }
+    let total = 12 + 8 + json_bytes.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(json_bytes.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json_bytes);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    out
+}
+
+/// Packages as .gltf JSON plus a .bin and one PNG per image, named after `stem`.
+/// Returns (file name, bytes) pairs; the first is the .gltf.
+pub fn to_gltf_files(asset: &GltfAsset, pngs: &[Vec<u8>], stem: &str) -> Vec<(String, Vec<u8>)> {
+    let mut json = asset.json.clone();
+    let bin_name = format!("{stem}.bin");
+    json["buffers"] = json!([{ "byteLength": asset.bin.len(), "uri": bin_name }]);
+    let mut files = vec![(String::new(), Vec::new()), (bin_name, asset.bin.clone())];
+    let mut images = Vec::new();
+    for (i, png) in pngs.iter().enumerate() {
+        let name = format!("{stem}_texture{i}.png");
+        images.push(json!({ "uri": name }));
+        files.push((name, png.clone()));
+    }
+    if !images.is_empty() {
+        json["images"] = Value::Array(images);
+    }
+    files[0] = (
+        format!("{stem}.gltf"),
+        serde_json::to_vec_pretty(&json).expect("JSON always serialises"),
+    );
+    files
+}
+
+fn align4(bin: &mut Vec<u8>) {
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+}
+
+/// Appends vertex and index data to one buffer, one view per accessor.
+#[derive(Default)]
+struct BufferWriter {
+    bin: Vec<u8>,
+    views: Vec<Value>,
+    accessors: Vec<Value>,
+}
+
+impl BufferWriter {
+    fn view(&mut self, bytes: &[u8], target: u32) -> usize {
+        align4(&mut self.bin);
+        self.views.push(json!({
+            "buffer": 0, "byteOffset": self.bin.len(), "byteLength": bytes.len(), "target": target
+        }));
+        self.bin.extend_from_slice(bytes);
+        self.views.len() - 1
+    }
+
+    fn floats(&mut self, values: &[f32], count: usize, kind: &str, min_max: Option<(Vec<f32>, Vec<f32>)>) -> usize {
+        let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let view = self.view(&bytes, 34962);
+        let mut accessor = json!({ "bufferView": view, "componentType": 5126, "count": count, "type": kind });
+        if let Some((min, max)) = min_max {
+            accessor["min"] = json!(min);
+            accessor["max"] = json!(max);
+        }
+        self.accessors.push(accessor);
+        self.accessors.len() - 1
+    }
+
+    fn vec3(&mut self, values: &[Vec3], with_bounds: bool) -> usize {
+        let flat: Vec<f32> = values.iter().flat_map(|v| v.to_array()).collect();
+        let bounds = with_bounds.then(|| {
+            let min = values.iter().fold(Vec3::splat(f32::INFINITY), |a, b| a.min(*b));
+            let max = values.iter().fold(Vec3::splat(f32::NEG_INFINITY), |a, b| a.max(*b));
+            (min.to_array().to_vec(), max.to_array().to_vec())
+        });
+        self.floats(&flat, values.len(), "VEC3", bounds)
+    }
+
+    fn vec2(&mut self, values: &[Vec2]) -> usize {
+        let flat: Vec<f32> = values.iter().flat_map(|v| v.to_array()).collect();
+        self.floats(&flat, values.len(), "VEC2", None)
+    }
+
+    fn indices(&mut self, indices: &[u32], vertex_count: usize) -> usize {
+        // 16-bit indices where they suffice halve the index data.
+        let (bytes, component): (Vec<u8>, u32) = if vertex_count <= u16::MAX as usize {
+            (indices.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect(), 5123)
+        } else {
+            (indices.iter().flat_map(|i| i.to_le_bytes()).collect(), 5125)
+        };
+        let view = self.view(&bytes, 34963);
+        self.accessors.push(json!({
+            "bufferView": view, "componentType": component, "count": indices.len(), "type": "SCALAR"
+        }));
+        self.accessors.len() - 1
+    }
+}

@@ -1,0 +1,228 @@
+//! Linear-light RGBA images, sRGB transfer functions and bilinear sampling.
+//!
+//! SPEC "Conventions": 8-bit images are sRGB-encoded colour and EXR is linear; every
+//! blend and interpolation happens in linear light. Images are held as linear `f32` RGBA
+//! with **premultiplied** alpha, so that bilinear filtering never mixes in the colour of
+//! unpainted (alpha 0) pixels. Masks and other data images are decoded without the sRGB
+//! curve, because their values are weights, not colours (see docs/conventions.md).
+
+use std::path::Path;
+
+use glam::{Vec2, Vec4};
+
+use crate::error::{Error, Result};
+
+/// A linear-light RGBA image with premultiplied alpha, rows top to bottom.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearImage {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<Vec4>,
+}
+
+/// How 8-bit channels are to be read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Encoding {
+    /// Colour: 8-bit RGB is sRGB-encoded (alpha is always linear).
+    Srgb,
+    /// Data such as masks, heights or exponents: values are linear in [0,1].
+    Linear,
+}
+
+/// The sRGB decoding curve (IEC 61966-2-1).
+#[inline]
+pub fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// The sRGB encoding curve (IEC 61966-2-1).
+#[inline]
+pub fn linear_to_srgb(c: f32) -> f32 {
+    let c = c.clamp(0.0, 1.0);
+    if c <= 0.0031308 {
+        c * 12.92
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// Encodes a linear value as an 8-bit sRGB channel, rounding to nearest.
+#[inline]
+pub fn linear_to_srgb8(c: f32) -> u8 {
+    (linear_to_srgb(c) * 255.0 + 0.5) as u8
+}
+
+/// A table for decoding 8-bit sRGB, so decoding does not call `powf` per pixel.
+fn srgb8_table() -> &'static [f32; 256] {
+    static TABLE: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| std::array::from_fn(|i| srgb_to_linear(i as f32 / 255.0)))
+}
+
+impl LinearImage {
+    /// A uniform image.
+    pub fn filled(width: u32, height: u32, value: Vec4) -> Self {
+        LinearImage {
+            width,
+            height,
+            pixels: vec![value; width as usize * height as usize],
+        }
+    }
+
+    pub fn aspect(&self) -> f32 {
+        self.width as f32 / self.height as f32
+    }
+
+    #[inline]
+    pub fn get(&self, x: u32, y: u32) -> Vec4 {
+        self.pixels[y as usize * self.width as usize + x as usize]
+    }
+
+    /// Decodes PNG, JPEG or EXR bytes. `path` is only used in messages. NaN or infinite
+    /// values (possible in EXR) are refused, because they would poison every blend.
+    pub fn decode(bytes: &[u8], path: &Path, encoding: Encoding) -> Result<Self> {
+        let image_error = |message: String| Error::Image {
+            file: path.to_path_buf(),
+            message,
+        };
+        let format = image::guess_format(bytes)
+            .map_err(|e| image_error(format!("unknown image format: {e}")))?;
+        let decoded = image::load_from_memory_with_format(bytes, format)
+            .map_err(|e| image_error(format!("cannot decode image: {e}")))?;
+        let (width, height) = (decoded.width(), decoded.height());
+        if width == 0 || height == 0 {
+            return Err(image_error("the image is empty".into()));
+        }
+        let is_float = matches!(format, image::ImageFormat::OpenExr | image::ImageFormat::Hdr);
+        let pixels: Vec<Vec4> = if is_float {
+            let rgba = decoded.into_rgba32f();
+            if rgba.as_raw().iter().any(|v| !v.is_finite()) {
+                return Err(image_error("the image holds NaN or infinite values".into()));
+            }
+            rgba.pixels()
+                .map(|p| {
+                    let a = p[3].clamp(0.0, 1.0);
+                    Vec4::new(p[0] * a, p[1] * a, p[2] * a, a)
+                })
+                .collect()
+        } else {
+            let table = srgb8_table();
+            // 16-bit PNGs keep their precision; the sRGB curve is then evaluated directly.
+            let rgba = decoded.into_rgba16();
+            rgba.pixels()
+                .map(|p| {
+                    let a = p[3] as f32 / 65535.0;
+                    let channel = |v: u16| match encoding {
+                        Encoding::Linear => v as f32 / 65535.0,
+                        Encoding::Srgb if v % 257 == 0 => table[(v / 257) as usize],
+                        Encoding::Srgb => srgb_to_linear(v as f32 / 65535.0),
+                    };
+                    Vec4::new(channel(p[0]) * a, channel(p[1]) * a, channel(p[2]) * a, a)
+                })
+                .collect()
+        };
+        Ok(LinearImage {
+            width,
+            height,
+            pixels,
+        })
+    }
+
+    /// Bilinear sample at normalised coordinates `uv` ((0,0) top-left corner), with edge
+    /// clamping. Pixel centres are at (i + 0.5)/width.
+    #[inline]
+    pub fn sample_bilinear(&self, uv: Vec2) -> Vec4 {
+        let x = uv.x * self.width as f32 - 0.5;
+        let y = uv.y * self.height as f32 - 0.5;
+        let x0f = x.floor();
+        let y0f = y.floor();
+        let fx = x - x0f;
+        let fy = y - y0f;
+        let max_x = self.width as i32 - 1;
+        let max_y = self.height as i32 - 1;
+        let x0 = (x0f as i32).clamp(0, max_x) as u32;
+        let x1 = (x0f as i32 + 1).clamp(0, max_x) as u32;
+        let y0 = (y0f as i32).clamp(0, max_y) as u32;
+        let y1 = (y0f as i32 + 1).clamp(0, max_y) as u32;
+        let top = self.get(x0, y0).lerp(self.get(x1, y0), fx);
+        let bottom = self.get(x0, y1).lerp(self.get(x1, y1), fx);
+        top.lerp(bottom, fy)
+    }
+
+    /// Bilinear sample using only the taps whose bit is set in `taps` (bit 0 top-left, 1
+    /// top-right, 2 bottom-left, 3 bottom-right), renormalised over their weights. With
+    /// all four bits it equals [`LinearImage::sample_bilinear`]; with none it is zero.
+    #[inline]
+    pub fn sample_bilinear_taps(&self, uv: Vec2, taps: u8) -> Vec4 {
+        if taps == 0b1111 {
+            return self.sample_bilinear(uv);
+        }
+        let x = uv.x * self.width as f32 - 0.5;
+        let y = uv.y * self.height as f32 - 0.5;
+        let (x0f, y0f) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0f, y - y0f);
+        let max_x = self.width as i32 - 1;
+        let max_y = self.height as i32 - 1;
+        let x0 = (x0f as i32).clamp(0, max_x) as u32;
+        let x1 = (x0f as i32 + 1).clamp(0, max_x) as u32;
+        let y0 = (y0f as i32).clamp(0, max_y) as u32;
+        let y1 = (y0f as i32 + 1).clamp(0, max_y) as u32;
+        let corners = [
+            (x0, y0, (1.0 - fx) * (1.0 - fy)),
+            (x1, y0, fx * (1.0 - fy)),
+            (x0, y1, (1.0 - fx) * fy),
+            (x1, y1, fx * fy),
+        ];
+        let mut sum = Vec4::ZERO;
+        let mut weight = 0.0;
+        for (bit, (px, py, w)) in corners.into_iter().enumerate() {
+            if taps & (1 << bit) != 0 {
+                sum += self.get(px, py) * w;
+                weight += w;
+            }
+        }
+        if weight > 0.0 { sum / weight } else { Vec4::ZERO }
+    }
+
+    /// Straight (un-premultiplied) RGB and alpha of a pixel.
+    pub fn straight(&self, x: u32, y: u32) -> (glam::Vec3, f32) {
+        unpremultiply(self.get(x, y))
+    }
+}
+
+/// Splits a premultiplied value into straight colour and alpha (black where alpha is 0).
+#[inline]
+pub fn unpremultiply(v: Vec4) -> (glam::Vec3, f32) {
+    if v.w > 0.0 {
+        (v.truncate() / v.w, v.w)
+    } else {
+        (glam::Vec3::ZERO, 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn srgb_round_trips_every_8bit_value() {
+        for i in 0..=255u8 {
+            let linear = srgb_to_linear(i as f32 / 255.0);
+            assert_eq!(linear_to_srgb8(linear), i);
+        }
+    }
+
+    #[test]
+    fn bilinear_hits_pixel_centres_and_interpolates_between() {
+        let mut img = LinearImage::filled(2, 1, Vec4::ZERO);
+        img.pixels[1] = Vec4::ONE;
+        assert_eq!(img.sample_bilinear(Vec2::new(0.25, 0.5)), Vec4::ZERO);
+        assert_eq!(img.sample_bilinear(Vec2::new(0.75, 0.5)), Vec4::ONE);
+        assert!((img.sample_bilinear(Vec2::new(0.5, 0.5)) - Vec4::splat(0.5)).length() < 1e-6);
+        // Outside the image the edge pixel is repeated, never garbage.
+        assert_eq!(img.sample_bilinear(Vec2::new(-1.0, 3.0)), Vec4::ZERO);
+    }
+}

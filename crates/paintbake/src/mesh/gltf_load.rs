@@ -1,0 +1,365 @@
+//! Loading meshes from glTF 2.0 (.glb and .gltf).
+//!
+//! Every triangle primitive of every node of the default scene is loaded, with the node's
+//! world transform kept beside it. The loader is defensive because the files come from
+//! users: buffer URIs that leave the file's folder are refused, every accessor is checked
+//! against its buffer before it is read (so absurd lengths are an error, not a panic), and
+//! index values are checked against the vertex count.
+
+use std::path::{Component, Path};
+
+use glam::{Mat4, Vec2, Vec3};
+use gltf::mesh::Mode;
+
+use super::{Mesh, MeshPart, MeshStats, Node, vertex_normals};
+use crate::error::{Error, Result};
+
+/// The most nodes deep a scene may nest; deeper trees are refused as malformed.
+const MAX_NODE_DEPTH: usize = 256;
+
+/// Loads a .glb or .gltf file from disk.
+pub fn load(path: &Path) -> Result<(Mesh, MeshStats)> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    from_bytes(&bytes, path, &mut |uri| {
+        let relative = checked_relative_uri(uri).map_err(|message| mesh_error(path, message))?;
+        let full = base.join(relative);
+        std::fs::read(&full).map_err(|e| Error::io(full, e))
+    })
+}
+
+/// Parses glTF bytes; `path` is only used in messages, and `read_uri` resolves external
+/// buffer URIs (already checked not to leave the file's folder).
+pub fn from_bytes(
+    bytes: &[u8],
+    path: &Path,
+    read_uri: &mut dyn FnMut(&str) -> Result<Vec<u8>>,
+) -> Result<(Mesh, MeshStats)> {
+    let gltf = gltf::Gltf::from_slice(bytes)
+        .map_err(|e| mesh_error(path, format!("not a valid glTF file: {e}")))?;
+    let mut blob = gltf.blob.clone();
+    let mut buffers = Vec::new();
+    for buffer in gltf.buffers() {
+        let data = match buffer.source() {
+            gltf::buffer::Source::Bin => blob
+                .take()
+                .ok_or_else(|| mesh_error(path, "buffer refers to a missing GLB BIN chunk"))?,
+            gltf::buffer::Source::Uri(uri) => {
+                if let Some(rest) = uri.strip_prefix("data:") {
+                    decode_data_uri(rest).map_err(|m| mesh_error(path, m))?
+                } else {
+                    read_uri(uri)?
+                }
+            }
+        };
+        if data.len() < buffer.length() {
+            return Err(mesh_error(
+                path,
+                format!(
+                    "buffer {} declares {} bytes but holds {}",
+                    buffer.index(),
+                    buffer.length(),
+                    data.len()
+                ),
+            ));
+        }
+        buffers.push(data);
+    }
+
+    let scene = gltf
+        .default_scene()
+        .or_else(|| gltf.scenes().next())
+        .ok_or_else(|| mesh_error(path, "the file has no scene"))?;
+
+    let mut loader = Loader {
+        path,
+        buffers: &buffers,
+        nodes: Vec::new(),
+        parts: Vec::new(),
+        stats: MeshStats::default(),
+        node_slot: vec![None; gltf.nodes().len()],
+    };
+    let mut roots = Vec::new();
+    for node in scene.nodes() {
+        roots.push(loader.visit(node, Mat4::IDENTITY, 0)?);
+    }
+    let Loader {
+        nodes, parts, mut stats, ..
+    } = loader;
+    let mesh = Mesh { nodes, roots, parts };
+    if mesh.triangle_count() == 0 {
+        return Err(mesh_error(path, "the scene has no triangles"));
+    }
+    let counted = mesh.stats();
+    stats.triangles = counted.triangles;
+    stats.vertices = counted.vertices;
+    stats.degenerate_triangles = counted.degenerate_triangles;
+    stats.unreferenced_vertices = counted.unreferenced_vertices;
+    Ok((mesh, stats))
+}
+
+struct Loader<'a> {
+    path: &'a Path,
+    buffers: &'a [Vec<u8>],
+    nodes: Vec<Node>,
+    parts: Vec<MeshPart>,
+    stats: MeshStats,
+    /// Which output node each input node became, to refuse nodes reached twice (cycles).
+    node_slot: Vec<Option<usize>>,
+}
+
+impl Loader<'_> {
+    fn visit(&mut self, node: gltf::Node, parent_world: Mat4, depth: usize) -> Result<usize> {
+        if depth > MAX_NODE_DEPTH || self.node_slot[node.index()].is_some() {
+            return Err(mesh_error(
+                self.path,
+                format!("node {} is reached twice or nests too deep", node.index()),
+            ));
+        }
+        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+        if !local.is_finite() {
+            return Err(mesh_error(self.path, format!("node {} has a non-finite transform", node.index())));
+        }
+        let world = parent_world * local;
+        let slot = self.nodes.len();
+        self.node_slot[node.index()] = Some(slot);
+        self.nodes.push(Node {
+            name: node.name().map(str::to_string),
+            local_from_parent: local,
+            children: Vec::new(),
+            parts: Vec::new(),
+        });
+        if let Some(mesh) = node.mesh() {
+            for primitive in mesh.primitives() {
+                let label = format!(
+                    "mesh {} ('{}') primitive {}",
+                    mesh.index(),
+                    mesh.name().unwrap_or(""),
+                    primitive.index()
+                );
+                if let Some(part) = self.primitive(&primitive, slot, world, label)? {
+                    self.nodes[slot].parts.push(self.parts.len());
+                    self.parts.push(part);
+                }
+            }
+        }
+        for child in node.children() {
+            let child_slot = self.visit(child, world, depth + 1)?;
+            self.nodes[slot].children.push(child_slot);
+        }
+        Ok(slot)
+    }
+
+    fn primitive(
+        &mut self,
+        primitive: &gltf::Primitive,
+        node: usize,
+        world: Mat4,
+        label: String,
+    ) -> Result<Option<MeshPart>> {
+        let mode = primitive.mode();
+        if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+            self.stats.skipped_primitives += 1;
+            return Ok(None);
+        }
+        let error = |message: String| mesh_error(self.path, format!("{label}: {message}"));
+        let positions_accessor = primitive
+            .get(&gltf::Semantic::Positions)
+            .ok_or_else(|| error("has no POSITION attribute".into()))?;
+        self.check_accessor(&positions_accessor, &label)?;
+        let reader = primitive.reader(|b| self.buffers.get(b.index()).map(|d| d.as_slice()));
+        let positions: Vec<Vec3> = reader
+            .read_positions()
+            .ok_or_else(|| error("POSITION cannot be read".into()))?
+            .map(Vec3::from)
+            .collect();
+        if positions.iter().any(|p| !p.is_finite()) {
+            return Err(error("POSITION holds NaN or infinite values".into()));
+        }
+        let vertex_count = positions.len();
+
+        let raw_indices: Vec<u32> = match primitive.indices() {
+            Some(accessor) => {
+                self.check_accessor(&accessor, &label)?;
+                reader
+                    .read_indices()
+                    .ok_or_else(|| error("indices cannot be read".into()))?
+                    .into_u32()
+                    .collect()
+            }
+            None => (0..vertex_count as u32).collect(),
+        };
+        if let Some(bad) = raw_indices.iter().find(|&&i| i as usize >= vertex_count) {
+            return Err(error(format!("index {bad} is out of range for {vertex_count} vertices")));
+        }
+        let indices = triangle_list(mode, &raw_indices);
+
+        let normals = match primitive.get(&gltf::Semantic::Normals) {
+            Some(accessor) => {
+                self.check_accessor(&accessor, &label)?;
+                let normals: Vec<Vec3> = reader
+                    .read_normals()
+                    .ok_or_else(|| error("NORMAL cannot be read".into()))?
+                    .map(Vec3::from)
+                    .collect();
+                if normals.len() != vertex_count {
+                    return Err(error("NORMAL and POSITION counts differ".into()));
+                }
+                // Zero or non-finite normals are replaced so that lighting never sees NaN.
+                let computed = vertex_normals(&positions, &indices);
+                normals
+                    .into_iter()
+                    .zip(computed)
+                    .map(|(n, c)| n.try_normalize().unwrap_or(c))
+                    .collect()
+            }
+            None => {
+                self.stats.parts_with_computed_normals += 1;
+                vertex_normals(&positions, &indices)
+            }
+        };
+
+        let uvs = match primitive.get(&gltf::Semantic::TexCoords(0)) {
+            Some(accessor) => {
+                self.check_accessor(&accessor, &label)?;
+                let uvs: Vec<Vec2> = reader
+                    .read_tex_coords(0)
+                    .ok_or_else(|| error("TEXCOORD_0 cannot be read".into()))?
+                    .into_f32()
+                    .map(Vec2::from)
+                    .collect();
+                if uvs.len() != vertex_count {
+                    return Err(error("TEXCOORD_0 and POSITION counts differ".into()));
+                }
+                if uvs.iter().any(|uv| !uv.is_finite()) {
+                    return Err(error("TEXCOORD_0 holds NaN or infinite values".into()));
+                }
+                Some(uvs)
+            }
+            None => None,
+        };
+
+        Ok(Some(MeshPart {
+            node,
+            label,
+            positions,
+            normals,
+            uvs,
+            indices,
+            world_from_local: world,
+        }))
+    }
+
+    /// Checks that an accessor lies inside its buffer view and the view inside its buffer,
+    /// so that reading it can never index out of bounds.
+    fn check_accessor(&self, accessor: &gltf::Accessor, label: &str) -> Result<()> {
+        let error = |message: String| {
+            mesh_error(self.path, format!("{label}: accessor {}: {message}", accessor.index()))
+        };
+        if accessor.sparse().is_some() {
+            return Err(error("sparse accessors are not supported".into()));
+        }
+        let view = accessor
+            .view()
+            .ok_or_else(|| error("has no buffer view".into()))?;
+        let buffer_len = self
+            .buffers
+            .get(view.buffer().index())
+            .map(Vec::len)
+            .ok_or_else(|| error("refers to a missing buffer".into()))?;
+        view.offset()
+            .checked_add(view.length())
+            .filter(|&end| end <= buffer_len)
+            .ok_or_else(|| error("its buffer view runs past the end of the buffer".into()))?;
+        let element = accessor.size();
+        let stride = view.stride().unwrap_or(element);
+        let count = accessor.count();
+        if count > 0 {
+            let needed = (count - 1)
+                .checked_mul(stride)
+                .and_then(|n| n.checked_add(element))
+                .and_then(|n| n.checked_add(accessor.offset()));
+            if needed.is_none_or(|n| n > view.length()) {
+                return Err(error(format!(
+                    "{count} elements do not fit in a buffer view of {} bytes",
+                    view.length()
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Converts strips and fans to a triangle list; a trailing partial triangle is dropped.
+fn triangle_list(mode: Mode, indices: &[u32]) -> Vec<u32> {
+    match mode {
+        Mode::TriangleStrip => (2..indices.len())
+            .flat_map(|i| {
+                if i % 2 == 0 {
+                    [indices[i - 2], indices[i - 1], indices[i]]
+                } else {
+                    [indices[i - 1], indices[i - 2], indices[i]]
+                }
+            })
+            .collect(),
+        Mode::TriangleFan => (2..indices.len())
+            .flat_map(|i| [indices[0], indices[i - 1], indices[i]])
+            .collect(),
+        _ => indices[..indices.len() / 3 * 3].to_vec(),
+    }
+}
+
+/// Refuses URIs that could read outside the glTF file's folder: absolute paths, schemes
+/// other than `data:`, and `..` components.
+pub fn checked_relative_uri(uri: &str) -> std::result::Result<std::path::PathBuf, String> {
+    let decoded = percent_decode(uri);
+    if decoded.contains(':') {
+        return Err(format!("buffer URI '{uri}' uses an unsupported scheme"));
+    }
+    let path = Path::new(&decoded);
+    if path
+        .components()
+        .any(|c| !matches!(c, Component::Normal(_) | Component::CurDir))
+    {
+        return Err(format!("buffer URI '{uri}' leaves the file's folder"));
+    }
+    Ok(path.to_path_buf())
+}
+
+fn percent_decode(uri: &str) -> String {
+    let bytes = uri.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' && i + 2 < bytes.len() {
+            if let Some(v) = std::str::from_utf8(&bytes[i + 1..i + 3])
+                .ok()
+                .and_then(|hex| u8::from_str_radix(hex, 16).ok())
+            {
+                out.push(v);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(bytes[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+fn decode_data_uri(rest: &str) -> std::result::Result<Vec<u8>, String> {
+    use base64::Engine;
+    let (_, payload) = rest
+        .split_once(";base64,")
+        .ok_or_else(|| "only base64 data URIs are supported".to_string())?;
+    base64::engine::general_purpose::STANDARD
+        .decode(payload)
+        .map_err(|e| format!("bad base64 data URI: {e}"))
+}
+
+fn mesh_error(path: &Path, message: impl Into<String>) -> Error {
+    Error::Mesh {
+        file: path.to_path_buf(),
+        message: message.into(),
+    }
+}

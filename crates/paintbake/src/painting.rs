@@ -1,0 +1,139 @@
+//! Paintings: their images, masks and shade-level interpolation.
+//!
+//! A painting is one camera view with images at one or more shade values (paper section
+//! 3). Evaluating a painting at a shade value d uses the paper's piecewise-linear
+//! interpolation between the two images whose values bracket d (eq. 1-2), clamped to the
+//! nearest image outside their range (SPEC "Semantics", Shade levels). The images are
+//! premultiplied linear RGBA ([`LinearImage`]), so interpolating them interpolates colour
+//! and alpha together and an unpainted pixel (alpha 0) adds no colour.
+
+use std::path::Path;
+
+use glam::Vec4;
+
+use crate::error::{Error, Result};
+use crate::imaging::{Encoding, LinearImage};
+use crate::scene::{PaintingSpec, Scene};
+
+/// The decoded images of one painting.
+#[derive(Clone, Debug)]
+pub struct PaintingImages {
+    /// Shade images sorted by shade value.
+    pub shades: Vec<(f32, LinearImage)>,
+    /// The user's mask (red channel used), if any.
+    pub mask: Option<LinearImage>,
+}
+
+impl PaintingImages {
+    /// The largest shade image's size: the resolution the painting was made at.
+    pub fn size(&self) -> (u32, u32) {
+        self.shades
+            .iter()
+            .map(|(_, img)| (img.width, img.height))
+            .max_by_key(|(w, h)| w * h)
+            .expect("a painting has at least one shade image")
+    }
+
+    /// Reads and checks the images of painting `index` of `scene`: every image must decode,
+    /// hold finite values and share the aspect of the first shade image.
+    pub fn load(scene: &Scene, index: usize) -> Result<Self> {
+        let spec: &PaintingSpec = &scene.spec.paintings[index];
+        let read = |relative: &str, encoding: Encoding| -> Result<LinearImage> {
+            let path = scene.resolve(relative);
+            let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+            LinearImage::decode(&bytes, &path, encoding)
+        };
+        let mut shades = Vec::with_capacity(spec.shades.len());
+        for shade in &spec.shades {
+            shades.push((shade.value, read(&shade.image, Encoding::Srgb)?));
+        }
+        let mask = spec.mask.as_deref().map(|m| read(m, Encoding::Linear)).transpose()?;
+
+        let (reference_file, reference) = (&spec.shades[0].image, &shades[0].1);
+        let check = |field: String, file: &str, image: &LinearImage| -> Result<()> {
+            if same_aspect(reference, image) {
+                Ok(())
+            } else {
+                Err(scene.painting_error(
+                    index,
+                    &field,
+                    format!(
+                        "'{file}' is {}x{} but '{reference_file}' is {}x{}: images of one painting must share an aspect ratio",
+                        image.width, image.height, reference.width, reference.height
+                    ),
+                ))
+            }
+        };
+        for (j, (shade, (_, image))) in spec.shades.iter().zip(&shades).enumerate() {
+            check(format!("shades[{j}].image"), &shade.image, image)?;
+        }
+        if let (Some(file), Some(image)) = (&spec.mask, &mask) {
+            check("mask".into(), file, image)?;
+        }
+        shades.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Ok(PaintingImages { shades, mask })
+    }
+
+    /// Builds a painting from images in memory (tests, the demo); sorts by shade value.
+    pub fn from_images(mut shades: Vec<(f32, LinearImage)>, mask: Option<LinearImage>) -> Self {
+        shades.sort_by(|a, b| a.0.total_cmp(&b.0));
+        PaintingImages { shades, mask }
+    }
+}
+
+/// Whether two images have the same aspect ratio, allowing for the rounding of a side to
+/// whole pixels (a 1000x750 and a 500x375 image match, so do 1001x750 and 500x375).
+pub fn same_aspect(a: &LinearImage, b: &LinearImage) -> bool {
+    let (aw, ah, bw, bh) = (a.width as f64, a.height as f64, b.width as f64, b.height as f64);
+    // Scale b to a's height and allow one pixel of rounding at the smaller image's scale.
+    let scale = ah / bh;
+    (aw - bw * scale).abs() <= scale.max(1.0)
+}
+
+/// Paper eq. 1-2: the value at shade `d` of samples `levels` (sorted by shade), linear
+/// between the bracketing pair and clamped to the nearest level outside their range.
+pub fn interpolate(levels: &[(f32, Vec4)], d: f32) -> Vec4 {
+    let first = levels.first().expect("at least one level");
+    if d <= first.0 || levels.len() == 1 {
+        return first.1;
+    }
+    for pair in levels.windows(2) {
+        let ((d0, t0), (d1, t1)) = (pair[0], pair[1]);
+        if d <= d1 {
+            let s = (d - d0) / (d1 - d0);
+            return t0 * (1.0 - s) + t1 * s;
+        }
+    }
+    levels.last().expect("at least one level").1
+}
+
+/// Loads a painting image for the demo and tests without a scene.
+pub fn read_image(path: &Path, encoding: Encoding) -> Result<LinearImage> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    LinearImage::decode(&bytes, path, encoding)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolation_follows_equation_2_and_clamps() {
+        let levels = [(0.0, Vec4::ZERO), (0.5, Vec4::splat(0.2)), (1.0, Vec4::ONE)];
+        assert_eq!(interpolate(&levels, -0.3), Vec4::ZERO);
+        assert!((interpolate(&levels, 0.25) - Vec4::splat(0.1)).length() < 1e-6);
+        assert!((interpolate(&levels, 0.75) - Vec4::splat(0.6)).length() < 1e-6);
+        assert_eq!(interpolate(&levels, 2.0), Vec4::ONE);
+        let single = [(0.4, Vec4::splat(0.7))];
+        assert_eq!(interpolate(&single, 0.0), Vec4::splat(0.7));
+        assert_eq!(interpolate(&single, 1.0), Vec4::splat(0.7));
+    }
+
+    #[test]
+    fn aspect_tolerates_rounding_but_not_a_different_shape() {
+        let img = |w, h| LinearImage::filled(w, h, Vec4::ZERO);
+        assert!(same_aspect(&img(1000, 750), &img(500, 375)));
+        assert!(same_aspect(&img(1001, 750), &img(500, 375)));
+        assert!(!same_aspect(&img(1000, 750), &img(500, 500)));
+    }
+}

@@ -1,0 +1,273 @@
+//! The bake job from files to files: the IO edge around the pure core.
+//!
+//! `Scene file -> Scene -> Mesh -> atlas -> TexelGeometry -> bake -> export`, timing each
+//! stage for the report (DESIGN "Data flow of a bake"). Nothing is written until every
+//! stage has succeeded, and every write is atomic.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::atlas::{self, AtlasReport, TexelGeometry};
+use crate::bake::{self, BakeOptions, BakeStats, Baked, PaintingInput};
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::export::{self, ExportSettings};
+use crate::io::write_all_atomic;
+use crate::mesh::{Mesh, MeshStats, gltf_load};
+use crate::painting::PaintingImages;
+use crate::scene::{Scene, camera_projection};
+use crate::visibility::{SceneBvh, View};
+
+/// What the caller asks of a bake beyond the scene file.
+#[derive(Clone, Debug, Default)]
+pub struct JobOptions {
+    /// Overrides `atlas.resolution`.
+    pub resolution: Option<u32>,
+    /// Folder for every atlas as EXR and PNG plus the coverage image.
+    pub exr_dir: Option<PathBuf>,
+    /// Where to write the JSON report.
+    pub report: Option<PathBuf>,
+    pub bake: BakeOptions,
+}
+
+/// Seconds spent in each stage.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Timings {
+    pub parse: f64,
+    pub mesh: f64,
+    pub atlas: f64,
+    pub images: f64,
+    pub bvh: f64,
+    pub rasterize: f64,
+    pub bake: f64,
+    pub export: f64,
+    pub total: f64,
+}
+
+/// The JSON report (SPEC "Output"): coverage, texels per painting, mesh checks, timings.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub scene: PathBuf,
+    pub output: PathBuf,
+    pub resolution: u32,
+    pub shade_levels: Vec<f32>,
+    pub mesh: MeshStats,
+    pub atlas: AtlasReport,
+    pub bake: BakeStats,
+    pub timings: Timings,
+    pub warnings: Vec<String>,
+}
+
+/// Everything a bake produced, for callers that inspect it (tests, benchmarks).
+pub struct Outcome {
+    pub report: Report,
+    pub mesh: Mesh,
+    pub texels: TexelGeometry,
+    pub baked: Baked,
+    pub bvh: SceneBvh,
+}
+
+/// Progress callbacks for long stages; the CLI draws bars, libraries pass [`Quiet`].
+pub trait Progress: Sync {
+    fn stage(&self, _name: &str, _steps: u64) {}
+    fn step(&self, _what: &str) {}
+    fn done(&self) {}
+}
+
+/// No progress output.
+pub struct Quiet;
+impl Progress for Quiet {}
+
+/// Bakes `scene_path` into `output` (.glb, or .gltf + files beside it).
+pub fn bake_scene(scene_path: &Path, output: &Path, options: &JobOptions, progress: &dyn Progress) -> Result<Outcome> {
+    let total = Instant::now();
+    let mut timings = Timings::default();
+    let mut warnings = Vec::new();
+
+    let t = Instant::now();
+    let scene = Scene::load(scene_path)?;
+    let resolution = options.resolution.unwrap_or(scene.spec.atlas.resolution);
+    if !(16..=crate::scene::MAX_RESOLUTION).contains(&resolution) {
+        return Err(Error::invalid("--resolution", format!("{resolution} is outside 16..={}", crate::scene::MAX_RESOLUTION)));
+    }
+    let extension = output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if !matches!(extension.as_deref(), Some("glb") | Some("gltf")) {
+        return Err(Error::invalid(output.display().to_string(), "the output must end in .glb or .gltf"));
+    }
+    timings.parse = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let (mut mesh, mesh_stats) = gltf_load::load(&scene.mesh_path)?;
+    timings.mesh = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let atlas_report = atlas::prepare(&mut mesh, scene.spec.atlas.uv, resolution, scene.spec.atlas.padding)?;
+    timings.atlas = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    progress.stage("reading paintings", scene.spec.paintings.len() as u64);
+    let images: Vec<PaintingImages> = (0..scene.spec.paintings.len())
+        .into_par_iter()
+        .map(|i| {
+            let images = PaintingImages::load(&scene, i);
+            progress.step(&scene.spec.paintings[i].name);
+            images
+        })
+        .collect::<Result<_>>()?;
+    progress.done();
+    timings.images = t.elapsed().as_secs_f64();
+
+    let sizes: Vec<(u32, u32)> = images.iter().map(PaintingImages::size).collect();
+    let views = build_views(&scene, &sizes)?;
+    for spec in &scene.spec.paintings {
+        if spec.kind == crate::scene::PaintingKind::View {
+            warnings.push(format!(
+                "painting '{}': view-dependent paintings are not baked yet; it was skipped",
+                spec.name
+            ));
+        }
+    }
+
+    let geometry = mesh.world();
+    let t = Instant::now();
+    let bvh = SceneBvh::build(&geometry, options.bake.bvh);
+    timings.bvh = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let texels = TexelGeometry::rasterize(&geometry, resolution);
+    timings.rasterize = t.elapsed().as_secs_f64();
+    if texels.overlapping_texels > 0 {
+        warnings.push(format!(
+            "{} texels are claimed by overlapping UV triangles; such texels show only one of them",
+            texels.overlapping_texels
+        ));
+    }
+
+    let t = Instant::now();
+    let inputs: Vec<PaintingInput> = scene
+        .spec
+        .paintings
+        .iter()
+        .zip(&images)
+        .zip(&views)
+        .map(|((spec, images), view)| PaintingInput {
+            name: &spec.name,
+            kind: spec.kind,
+            view: *view,
+            images,
+        })
+        .collect();
+    let mut bake_options = options.bake.clone();
+    bake_options.max_angle_deg = scene.spec.shading.max_angle_deg;
+    progress.stage("baking", inputs.iter().filter(|p| p.kind == crate::scene::PaintingKind::Base).count() as u64);
+    let baked = bake::bake(&geometry, &texels, &bvh, &inputs, &bake_options, &|name| progress.step(name));
+    progress.done();
+    timings.bake = t.elapsed().as_secs_f64();
+    if baked.stats.uncovered_texels > 0 {
+        warnings.push(format!(
+            "{} surface texels ({:.3}%) are not covered by any painting; they were filled from their neighbours",
+            baked.stats.uncovered_texels,
+            100.0 * (1.0 - baked.stats.coverage)
+        ));
+    }
+
+    let t = Instant::now();
+    let settings = ExportSettings {
+        blend: scene.spec.shading.blend,
+        shininess: scene.spec.shading.shininess,
+    };
+    let (asset, pngs) = export::build(&mesh, &baked, &settings)?;
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+    if extension.as_deref() == Some("glb") {
+        files.push((output.to_path_buf(), export::to_glb(&asset, &pngs)));
+    } else {
+        let stem = output.file_stem().and_then(|s| s.to_str()).unwrap_or("paintbake");
+        let dir = output.parent().unwrap_or(Path::new(""));
+        for (name, bytes) in export::to_gltf_files(&asset, &pngs, stem) {
+            files.push((dir.join(name), bytes));
+        }
+    }
+    if let Some(dir) = &options.exr_dir {
+        let res = baked.resolution;
+        for level in &baked.levels {
+            let stem = format!("shade_{:.3}", level.shade);
+            files.push((dir.join(format!("{stem}.exr")), export::encode_exr(&level.texels, res, res)?));
+            files.push((dir.join(format!("{stem}.png")), export::encode_png_srgb(&level.texels, res, res)?));
+        }
+        let coverage = export::coverage_values(&baked);
+        files.push((dir.join("coverage.png"), export::encode_png_grey(&coverage, res, res)?));
+        let weight: Vec<glam::Vec4> = baked.weight.iter().map(|&w| glam::Vec4::new(w, w, w, 1.0)).collect();
+        files.push((dir.join("weight.exr"), export::encode_exr(&weight, res, res)?));
+    }
+    timings.export = t.elapsed().as_secs_f64();
+    timings.total = total.elapsed().as_secs_f64();
+
+    let report = Report {
+        scene: scene_path.to_path_buf(),
+        output: output.to_path_buf(),
+        resolution,
+        shade_levels: baked.levels.iter().map(|l| l.shade).collect(),
+        mesh: mesh_stats,
+        atlas: atlas_report,
+        bake: baked.stats.clone(),
+        timings,
+        warnings,
+    };
+    if let Some(path) = &options.report {
+        files.push((path.clone(), serde_json::to_vec_pretty(&report).expect("reports serialise")));
+    }
+    write_all_atomic(&files)?;
+    Ok(Outcome {
+        report,
+        mesh,
+        texels,
+        baked,
+        bvh,
+    })
+}
+
+/// The views of a scene's paintings, given each painting's image size.
+pub fn build_views(scene: &Scene, sizes: &[(u32, u32)]) -> Result<Vec<View>> {
+    let mut views = Vec::new();
+    for (i, (spec, &(width, height))) in scene.spec.paintings.iter().zip(sizes).enumerate() {
+        let projection = camera_projection(&spec.camera)
+            .map_err(|(field, message)| scene.painting_error(i, &format!("camera.{field}"), message))?;
+        let camera = Camera::new(
+            spec.camera.eye.into(),
+            spec.camera.at.into(),
+            spec.camera.up.into(),
+            projection,
+            width as f32 / height as f32,
+        )
+        .ok_or_else(|| scene.painting_error(i, "camera", "the camera cannot be built"))?;
+        views.push(View {
+            camera,
+            width,
+            height,
+            layer: spec.layer,
+            occlusion: spec.occlusion,
+        });
+    }
+    Ok(views)
+}
+
+/// The views of a scene's paintings, reading only the image headers for their sizes.
+pub fn views_of(scene: &Scene) -> Result<Vec<View>> {
+    let mut sizes = Vec::new();
+    for (i, spec) in scene.spec.paintings.iter().enumerate() {
+        let mut best = (0, 0);
+        for (j, shade) in spec.shades.iter().enumerate() {
+            let path = scene.resolve(&shade.image);
+            let size = image::image_dimensions(&path)
+                .map_err(|e| scene.painting_error(i, &format!("shades[{j}].image"), e.to_string()))?;
+            if size.0 * size.1 > best.0 * best.1 {
+                best = size;
+            }
+        }
+        sizes.push(best);
+    }
+    build_views(scene, &sizes)
+}

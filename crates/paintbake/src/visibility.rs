@@ -1,0 +1,536 @@
+//! Which texels a painting sees: frustum, facing, BVH ray casts, the silhouette halo and
+//! occlusion layers (paper sections 4.2 and 4.4.1; SPEC "Semantics", Visibility).
+//!
+//! The paper finds visible faces with a two-pass scan-line id buffer. paintbake works per
+//! texel instead, with obvhs ray casts, so partially occluded faces still give their
+//! visible texels to a painting. Per texel, cheapest test first:
+//! 1. the face must not belong to a peeled layer (below) and must face the camera;
+//! 2. the texel must project inside the image, far enough in that every bilinear tap is a
+//!    real pixel (the paper drops faces that cross the image edge);
+//! 3. nothing may lie between the eye and the texel's surface point: one any-hit ray with
+//!    `tmax` just short of the point ([`RAY_EPSILON`] relative to the distance, which
+//!    tolerates float error on the point's own and neighbouring faces, so there is no
+//!    acne, yet stays far below any real wall thickness, so there are no leaks);
+//! 4. the halo: the four pixels whose colours bilinear filtering mixes must see this
+//!    same surface (the paper's pixel-wide halo around occluders). A first-hit buffer of
+//!    the painting's pixels (the [`GBuffer`]) answers that. A tap that sees an occluder in
+//!    front disqualifies the texel, so foreground colour never bleeds onto what lies
+//!    behind; a tap that sees background or a surface behind a silhouette is left out of
+//!    the filter, so what lies behind never bleeds onto the silhouette's own rim either.
+//!
+//! ## Occlusion layers
+//! Layer 0 of a view is what its camera sees. A face is *exposed* by a layer when it faces
+//! the camera and all of it is visible at that layer (the paper: even partially occluded
+//! faces are not used, so they stay for the next layer). Seven sample points per face
+//! decide this, so layers depend on the mesh and camera alone, and a template and the
+//! bake always agree whatever the atlas resolution. Layer k of a
+//! view ignores the faces exposed by layers 0..k, both as targets and as occluders, and
+//! from layer 1 on back-facing faces do not occlude either: peeling the front of a handle
+//! removes the handle, not just its near skin. A texel on a face that is not exposed is
+//! painted by every layer that sees it, so partly hidden faces are completed by the layer
+//! behind. See docs/layers.md.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+
+use glam::{Vec2, Vec3, Vec3A};
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::{Ray, RayHit};
+use obvhs::rt_triangle::RtTriangle;
+use obvhs::triangle::Triangle;
+use rayon::prelude::*;
+
+use crate::atlas::TexelGeometry;
+use crate::camera::Camera;
+use crate::mesh::WorldGeometry;
+
+/// How far short of the target point a visibility ray stops, relative to its length.
+pub const RAY_EPSILON: f32 = 1e-4;
+
+/// BVH construction quality, from obvhs's presets.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BvhPreset {
+    FastestBuild,
+    VeryFastBuild,
+    FastBuild,
+    /// obvhs's "about embree's build time, faster traversal": the default.
+    #[default]
+    MediumBuild,
+    SlowBuild,
+}
+
+impl BvhPreset {
+    fn params(self) -> obvhs::BvhBuildParams {
+        use obvhs::BvhBuildParams as P;
+        match self {
+            BvhPreset::FastestBuild => P::fastest_build(),
+            BvhPreset::VeryFastBuild => P::very_fast_build(),
+            BvhPreset::FastBuild => P::fast_build(),
+            BvhPreset::MediumBuild => P::medium_build(),
+            BvhPreset::SlowBuild => P::slow_build(),
+        }
+    }
+}
+
+/// A ray as cast, for replaying the same rays through bare obvhs in benchmarks.
+#[derive(Clone, Copy, Debug)]
+pub struct LoggedRay {
+    pub origin: Vec3,
+    pub direction: Vec3,
+    pub tmax: f32,
+}
+
+/// The mesh's triangles in an obvhs compressed wide BVH.
+pub struct SceneBvh {
+    bvh: CwBvh,
+    /// Triangles in BVH primitive order, for cache-friendly intersection.
+    triangles: Vec<RtTriangle>,
+    /// The mesh triangle behind each BVH primitive.
+    triangle_of: Vec<u32>,
+    rays: AtomicU64,
+    log: Option<Mutex<Vec<LoggedRay>>>,
+}
+
+impl SceneBvh {
+    /// Builds the BVH over every non-degenerate triangle.
+    pub fn build(geometry: &WorldGeometry, preset: BvhPreset) -> Self {
+        let mut ids = Vec::new();
+        let tris: Vec<Triangle> = geometry
+            .triangles
+            .iter()
+            .enumerate()
+            .filter(|(t, _)| geometry.face_normals[*t] != Vec3::ZERO)
+            .map(|(t, tri)| {
+                ids.push(t as u32);
+                let [v0, v1, v2] = tri.map(|i| Vec3A::from(geometry.positions[i as usize]));
+                Triangle { v0, v1, v2 }
+            })
+            .collect();
+        if tris.is_empty() {
+            return SceneBvh {
+                bvh: CwBvh::default(),
+                triangles: Vec::new(),
+                triangle_of: Vec::new(),
+                rays: AtomicU64::new(0),
+                log: None,
+            };
+        }
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &tris,
+            preset.params(),
+            &mut std::time::Duration::default(),
+        );
+        let triangles = bvh.primitive_indices.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
+        let triangle_of = bvh.primitive_indices.iter().map(|&i| ids[i as usize]).collect();
+        SceneBvh {
+            bvh,
+            triangles,
+            triangle_of,
+            rays: AtomicU64::new(0),
+            log: None,
+        }
+    }
+
+    /// Keeps every ray cast from now on, for [`SceneBvh::take_log`].
+    pub fn enable_ray_log(&mut self) {
+        self.log = Some(Mutex::new(Vec::new()));
+    }
+
+    /// The rays cast since logging was enabled.
+    pub fn take_log(&self) -> Vec<LoggedRay> {
+        self.log
+            .as_ref()
+            .map(|l| std::mem::take(&mut *l.lock().expect("ray log poisoned")))
+            .unwrap_or_default()
+    }
+
+    /// How many rays have been cast.
+    pub fn rays_cast(&self) -> u64 {
+        self.rays.load(Ordering::Relaxed)
+    }
+
+    fn count(&self, n: u64) {
+        self.rays.fetch_add(n, Ordering::Relaxed);
+    }
+
+    fn record(&self, rays: &[LoggedRay]) {
+        if let Some(log) = &self.log {
+            log.lock().expect("ray log poisoned").extend_from_slice(rays);
+        }
+    }
+
+    /// The nearest hit within `tmax` among triangles not ignored: (triangle, t).
+    pub fn closest_hit(&self, origin: Vec3, direction: Vec3, tmax: f32, ignore: Option<&[bool]>) -> Option<(u32, f32)> {
+        if self.triangles.is_empty() {
+            return None;
+        }
+        let ray = Ray::new(origin.into(), direction.into(), 0.0, tmax);
+        let mut hit = RayHit::none();
+        let found = self.bvh.ray_traverse(ray, &mut hit, |ray, id| {
+            if ignore.is_some_and(|ig| ig[self.triangle_of[id] as usize]) {
+                f32::INFINITY
+            } else {
+                self.triangles[id].intersect(ray)
+            }
+        });
+        found.then(|| (self.triangle_of[hit.primitive_id as usize], hit.t))
+    }
+
+    /// Whether any triangle not ignored lies on the ray before `tmax`.
+    pub fn occluded(&self, origin: Vec3, direction: Vec3, tmax: f32, ignore: Option<&[bool]>) -> bool {
+        if self.triangles.is_empty() {
+            return false;
+        }
+        let ray = Ray::new(origin.into(), direction.into(), 0.0, tmax);
+        !self.bvh.ray_traverse_miss(ray, |ray, id| {
+            if ignore.is_some_and(|ig| ig[self.triangle_of[id] as usize]) {
+                f32::INFINITY
+            } else {
+                self.triangles[id].intersect(ray)
+            }
+        })
+    }
+
+    /// Casts the logged rays with nothing around them: the raw obvhs cost of a bake's rays.
+    pub fn replay(&self, rays: &[LoggedRay]) -> u64 {
+        rays.par_iter()
+            .map(|r| self.occluded(r.origin, r.direction, r.tmax, None) as u64)
+            .sum()
+    }
+}
+
+/// The painting's pixels' first hits: what each pixel of the image shows.
+#[derive(Clone, Debug)]
+pub struct GBuffer {
+    pub width: u32,
+    pub height: u32,
+    /// The triangle each pixel sees, or `u32::MAX` for background.
+    pub triangle: Vec<u32>,
+    /// Distance along the pixel's ray to that hit.
+    pub t: Vec<f32>,
+}
+
+impl GBuffer {
+    pub const MISS: u32 = u32::MAX;
+
+    /// Casts one ray through every pixel centre, ignoring `ignore`d triangles.
+    pub fn render(bvh: &SceneBvh, camera: &Camera, width: u32, height: u32, ignore: Option<&[bool]>) -> Self {
+        let rows: Vec<(Vec<u32>, Vec<f32>)> = (0..height)
+            .into_par_iter()
+            .map(|y| {
+                let mut tris = Vec::with_capacity(width as usize);
+                let mut ts = Vec::with_capacity(width as usize);
+                let mut log = Vec::new();
+                for x in 0..width {
+                    let uv = Vec2::new((x as f32 + 0.5) / width as f32, (y as f32 + 0.5) / height as f32);
+                    let (origin, direction) = camera.ray(uv);
+                    if bvh.log.is_some() {
+                        log.push(LoggedRay { origin, direction, tmax: f32::INFINITY });
+                    }
+                    match bvh.closest_hit(origin, direction, f32::INFINITY, ignore) {
+                        Some((tri, t)) => {
+                            tris.push(tri);
+                            ts.push(t);
+                        }
+                        None => {
+                            tris.push(Self::MISS);
+                            ts.push(f32::INFINITY);
+                        }
+                    }
+                }
+                bvh.count(width as u64);
+                bvh.record(&log);
+                (tris, ts)
+            })
+            .collect();
+        let mut triangle = Vec::with_capacity((width * height) as usize);
+        let mut t = Vec::with_capacity((width * height) as usize);
+        for (tris, ts) in rows {
+            triangle.extend(tris);
+            t.extend(ts);
+        }
+        GBuffer { width, height, triangle, t }
+    }
+}
+
+/// One painting's view: its camera, image size, layer and whether occlusion applies.
+#[derive(Clone, Copy, Debug)]
+pub struct View {
+    pub camera: Camera,
+    /// Size of the painting's images in pixels (the largest of its shade images).
+    pub width: u32,
+    pub height: u32,
+    pub layer: u32,
+    /// `false` turns off occlusion culling (the paper's plants): only frustum and facing.
+    pub occlusion: bool,
+}
+
+/// Where a visible texel lands in the painting.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sight {
+    /// Normalised image coordinates of the texel's surface point.
+    pub uv: Vec2,
+    /// Angle between the texel's shading normal and the direction to the eye, radians.
+    pub angle: f32,
+    /// Which of the four bilinear taps of the view's pixel grid see this surface (bit 0
+    /// top-left, 1 top-right, 2 bottom-left, 3 bottom-right); see [`footprint_taps`].
+    pub taps: u8,
+}
+
+/// Every bilinear tap usable.
+pub const ALL_TAPS: u8 = 0b1111;
+
+/// What a view's texel test found, for layer bookkeeping and reports.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Class {
+    /// Back-facing, degenerate or on a peeled face.
+    Excluded,
+    Outside,
+    Occluded,
+    Visible,
+}
+
+/// Which texels `view` sees geometrically (tests 1-3, no halo, no mask): the reference
+/// set that coverage is measured against ("coverage of what the views see").
+pub fn seen_texels(bvh: &SceneBvh, geometry: &WorldGeometry, texels: &TexelGeometry, view: &View) -> Vec<bool> {
+    let state = layer_faces(bvh, geometry, view);
+    texels
+        .texels
+        .par_iter()
+        .map_init(Vec::new, |log, t| {
+            let visible = classify(bvh, view, &state, t.triangle, t.position, log).0 == Class::Visible;
+            log.clear();
+            visible
+        })
+        .collect()
+}
+
+/// Barycentric sample points that stand for a whole face when deciding whether a layer
+/// exposes it: the centroid, and points near each corner and each edge midpoint (pulled
+/// slightly inwards so that shared edges do not decide for both neighbours).
+const FACE_SAMPLES: [[f32; 3]; 7] = [
+    [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0],
+    [0.9, 0.05, 0.05],
+    [0.05, 0.9, 0.05],
+    [0.05, 0.05, 0.9],
+    [0.475, 0.475, 0.05],
+    [0.05, 0.475, 0.475],
+    [0.475, 0.05, 0.475],
+];
+
+/// The per-face tables of a view at one layer.
+pub struct LayerFaces {
+    /// Faces whose geometric normal points towards the camera.
+    front: Vec<bool>,
+    /// Faces exposed by earlier layers.
+    peeled: Vec<bool>,
+    /// Faces that neither occlude nor receive paint at this layer.
+    pub ignore: Vec<bool>,
+}
+
+/// Computes, for every texel, whether `view` sees it and where: `None` for texels the
+/// painting must not colour.
+pub fn sights(bvh: &SceneBvh, geometry: &WorldGeometry, texels: &TexelGeometry, view: &View) -> Vec<Option<Sight>> {
+    let state = layer_faces(bvh, geometry, view);
+    let gbuffer = view
+        .occlusion
+        .then(|| GBuffer::render(bvh, &view.camera, view.width, view.height, Some(&state.ignore)));
+    texels
+        .texels
+        .par_chunks(4096)
+        .flat_map_iter(|chunk| {
+            let mut log = Vec::new();
+            let out: Vec<Option<Sight>> = chunk
+                .iter()
+                .map(|texel| {
+                    let (class, uv) = classify(bvh, view, &state, texel.triangle, texel.position, &mut log);
+                    if class != Class::Visible {
+                        return None;
+                    }
+                    let taps = match &gbuffer {
+                        Some(g) => footprint_taps(g, view, geometry, texel.triangle, texel.position, uv)?,
+                        None => ALL_TAPS,
+                    };
+                    let to_eye = view.camera.to_camera(texel.position);
+                    let angle = texel.normal.dot(to_eye).clamp(-1.0, 1.0).acos();
+                    Some(Sight { uv, angle, taps })
+                })
+                .collect();
+            bvh.record(&log);
+            out
+        })
+        .collect()
+}
+
+impl LayerFaces {
+    /// Whether this layer's painting may colour triangle `tri`.
+    pub fn paintable(&self, tri: u32) -> bool {
+        self.front[tri as usize] && !self.peeled[tri as usize]
+    }
+}
+
+/// The layer tables of `view`: front-facing faces, the faces peeled by the layers below
+/// `view.layer`, and what the layer therefore ignores.
+pub fn layer_faces(bvh: &SceneBvh, geometry: &WorldGeometry, view: &View) -> LayerFaces {
+    let front: Vec<bool> = geometry
+        .triangles
+        .iter()
+        .zip(&geometry.face_normals)
+        .map(|(tri, n)| {
+            let p = geometry.positions[tri[0] as usize];
+            *n != Vec3::ZERO && n.dot(view.camera.to_camera(p)) > 0.0
+        })
+        .collect();
+    let faces = geometry.triangles.len();
+    let mut state = LayerFaces {
+        front,
+        peeled: vec![false; faces],
+        ignore: vec![false; faces],
+    };
+    for layer in 0..view.layer {
+        state.ignore = ignore_table(&state, layer);
+        let exposed: Vec<bool> = (0..faces)
+            .into_par_iter()
+            .map_init(Vec::new, |log, f| {
+                if state.peeled[f] || !state.front[f] {
+                    return false;
+                }
+                let corners = geometry.triangles[f].map(|i| geometry.positions[i as usize]);
+                let exposed = FACE_SAMPLES.iter().all(|w| {
+                    let p = corners[0] * w[0] + corners[1] * w[1] + corners[2] * w[2];
+                    classify(bvh, view, &state, f as u32, p, log).0 == Class::Visible
+                });
+                if log.len() > 1024 {
+                    bvh.record(log);
+                    log.clear();
+                }
+                exposed
+            })
+            .collect();
+        for (peeled, exposed) in state.peeled.iter_mut().zip(exposed) {
+            *peeled |= exposed;
+        }
+    }
+    state.ignore = ignore_table(&state, view.layer);
+    state
+}
+
+fn ignore_table(state: &LayerFaces, layer: u32) -> Vec<bool> {
+    state
+        .peeled
+        .iter()
+        .zip(&state.front)
+        .map(|(&peeled, &front)| peeled || (layer >= 1 && !front))
+        .collect()
+}
+
+/// Tests 1-3 of the module doc for one surface point of triangle `tri`.
+fn classify(
+    bvh: &SceneBvh,
+    view: &View,
+    state: &LayerFaces,
+    tri: u32,
+    p: Vec3,
+    log: &mut Vec<LoggedRay>,
+) -> (Class, Vec2) {
+    if state.peeled[tri as usize] || !state.front[tri as usize] {
+        return (Class::Excluded, Vec2::ZERO);
+    }
+    let Some(projected) = view.camera.project(p) else {
+        return (Class::Outside, Vec2::ZERO);
+    };
+    let uv = projected.uv;
+    // Every bilinear tap must be a real pixel: half a pixel in from each edge.
+    let margin = Vec2::new(0.5 / view.width as f32, 0.5 / view.height as f32);
+    if uv.x < margin.x || uv.y < margin.y || uv.x > 1.0 - margin.x || uv.y > 1.0 - margin.y {
+        return (Class::Outside, uv);
+    }
+    if !view.occlusion {
+        return (Class::Visible, uv);
+    }
+    let (origin, direction, distance) = ray_to(&view.camera, p);
+    let tmax = distance * (1.0 - RAY_EPSILON);
+    bvh.count(1);
+    if bvh.log.is_some() {
+        log.push(LoggedRay { origin, direction, tmax });
+    }
+    if bvh.occluded(origin, direction, tmax, Some(&state.ignore)) {
+        (Class::Occluded, uv)
+    } else {
+        (Class::Visible, uv)
+    }
+}
+
+/// The ray from the camera to `p`: origin, unit direction and distance.
+fn ray_to(camera: &Camera, p: Vec3) -> (Vec3, Vec3, f32) {
+    match camera.projection {
+        crate::camera::Projection::Perspective { .. } => {
+            let d = p - camera.eye;
+            let distance = d.length();
+            (camera.eye, d / distance, distance)
+        }
+        crate::camera::Projection::Orthographic { .. } => {
+            let forward = camera.forward();
+            let depth = (p - camera.eye).dot(forward);
+            (p - forward * depth, forward, depth)
+        }
+    }
+}
+
+/// Test 4 of the module doc, for a texel on triangle `tri` at `p` projecting to `uv`.
+/// Each of the four bilinear taps must see this surface: the same triangle, or a point
+/// within a couple of pixel sizes of its plane. A tap that sees something nearer than the
+/// plane means an occluder overlaps the footprint: the texel gets no weight (the halo). A
+/// tap that sees background or a surface behind (the texel lies on a silhouette, in front
+/// of what the tap shows) is dropped instead, and the remaining taps are used, so an
+/// object's own rim keeps its colour without mixing in what lies behind it. Returns the
+/// mask of usable taps, or `None`.
+fn footprint_taps(g: &GBuffer, view: &View, geometry: &WorldGeometry, tri: u32, p: Vec3, uv: Vec2) -> Option<u8> {
+    let normal = geometry.face_normals[tri as usize];
+    let depth = (p - view.camera.eye).dot(view.camera.forward()).max(0.0);
+    let tolerance = 2.0 * view.camera.pixel_size_at(depth, g.height) + RAY_EPSILON * depth;
+    let x = uv.x * g.width as f32 - 0.5;
+    let y = uv.y * g.height as f32 - 0.5;
+    let (x0, y0) = (x.floor().max(0.0) as u32, y.floor().max(0.0) as u32);
+    let (fx, fy) = (x - x.floor(), y - y.floor());
+    let mut mask = 0u8;
+    let mut usable_weight = 0.0;
+    for (bit, (px, py, w)) in [
+        (x0, y0, (1.0 - fx) * (1.0 - fy)),
+        (x0 + 1, y0, fx * (1.0 - fy)),
+        (x0, y0 + 1, (1.0 - fx) * fy),
+        (x0 + 1, y0 + 1, fx * fy),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (px, py) = (px.min(g.width - 1), py.min(g.height - 1));
+        let i = (py * g.width + px) as usize;
+        let hit = g.triangle[i];
+        if hit == GBuffer::MISS {
+            continue;
+        }
+        if hit != tri {
+            let pixel_uv = Vec2::new((px as f32 + 0.5) / g.width as f32, (py as f32 + 0.5) / g.height as f32);
+            let (origin, direction) = view.camera.ray(pixel_uv);
+            let point = origin + direction * g.t[i];
+            // The normal faces the camera, so positive distances are in front of the plane.
+            let offset = (point - p).dot(normal);
+            if offset > tolerance {
+                return None;
+            }
+            if offset < -tolerance {
+                continue;
+            }
+        }
+        mask |= 1 << bit;
+        usable_weight += w;
+    }
+    // Far enough from every usable tap, the remaining ones would be extrapolated from.
+    (usable_weight >= MIN_TAP_WEIGHT).then_some(mask)
+}
+
+/// The least bilinear weight the usable taps of a footprint must carry (see
+/// [`footprint_taps`]); below it the texel lies too far beyond its surface's pixels.
+pub const MIN_TAP_WEIGHT: f32 = 0.25;

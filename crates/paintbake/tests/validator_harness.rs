@@ -1,0 +1,123 @@
+//! Tests of the glTF-Validator harness itself (tests/support): a hand-written valid asset
+//! must come out clean and broken ones must show errors, so that a harness that stopped
+//! validating (a missing tool, an unread report) cannot let the export tests pass.
+
+mod support;
+
+use serde_json::{Value, json};
+
+/// The three corners of one triangle, as little-endian f32 triples.
+fn triangle_positions() -> Vec<u8> {
+    [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+        .iter()
+        .flatten()
+        .flat_map(|v| v.to_le_bytes())
+        .collect()
+}
+
+/// The JSON of a one-triangle asset; `count` is the position accessor's count (3 is
+/// right) and `buffer_uri` the .bin's name for a .gltf (None for a .glb's BIN chunk).
+fn triangle_json(count: usize, buffer_uri: Option<&str>) -> Value {
+    let mut buffer = json!({ "byteLength": 36 });
+    if let Some(uri) = buffer_uri {
+        buffer["uri"] = json!(uri);
+    }
+    json!({
+        "asset": { "version": "2.0", "generator": "paintbake validator_harness test" },
+        "scene": 0,
+        "scenes": [{ "nodes": [0] }],
+        "nodes": [{ "mesh": 0 }],
+        "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0 } }] }],
+        "accessors": [{
+            "bufferView": 0, "componentType": 5126, "count": count, "type": "VEC3",
+            "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]
+        }],
+        "bufferViews": [{ "buffer": 0, "byteOffset": 0, "byteLength": 36, "target": 34962 }],
+        "buffers": [buffer]
+    })
+}
+
+/// Packs JSON and a binary chunk as GLB (both chunks padded to four bytes).
+fn glb(json: &Value, bin: &[u8]) -> Vec<u8> {
+    let mut json_bytes = serde_json::to_vec(json).unwrap();
+    while json_bytes.len() % 4 != 0 {
+        json_bytes.push(b' ');
+    }
+    let mut bin = bin.to_vec();
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let total = 12 + 8 + json_bytes.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(json_bytes.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json_bytes);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    out
+}
+
+#[test]
+fn a_valid_glb_is_clean() {
+    let dir = support::scratch_dir("validator_harness/valid_glb");
+    let file = dir.join("triangle.glb");
+    std::fs::write(&file, glb(&triangle_json(3, None), &triangle_positions())).unwrap();
+    let report = support::validate_gltf(&file);
+    report.assert_clean();
+    assert_eq!(report.errors, 0);
+}
+
+#[test]
+fn an_accessor_longer_than_its_buffer_view_is_an_error() {
+    let dir = support::scratch_dir("validator_harness/broken_glb");
+    let file = dir.join("broken.glb");
+    // Four VEC3 floats need 48 bytes; the view holds 36.
+    std::fs::write(&file, glb(&triangle_json(4, None), &triangle_positions())).unwrap();
+    let report = support::validate_gltf(&file);
+    assert!(report.errors > 0, "the validator missed the error: {report:?}");
+    assert!(
+        !report.listing(0).is_empty(),
+        "errors are counted but not listed: {report:?}"
+    );
+    let panic = std::panic::catch_unwind(|| report.assert_clean())
+        .expect_err("assert_clean must panic on errors");
+    let message = panic
+        .downcast_ref::<String>()
+        .cloned()
+        .unwrap_or_default();
+    assert!(
+        message.contains(&report.messages[0].0) || message.contains("error"),
+        "assert_clean's message does not list the errors: {message}"
+    );
+}
+
+#[test]
+fn gltf_with_external_buffer_is_read_beside_the_asset() {
+    let dir = support::scratch_dir("validator_harness/external");
+    let file = dir.join("triangle.gltf");
+    let json = serde_json::to_vec_pretty(&triangle_json(3, Some("triangle.bin"))).unwrap();
+    std::fs::write(&file, json).unwrap();
+    std::fs::write(dir.join("triangle.bin"), triangle_positions()).unwrap();
+    support::validate_gltf(&file).assert_clean();
+
+    // Without the .bin the asset is broken, and the harness must say so.
+    std::fs::remove_file(dir.join("triangle.bin")).unwrap();
+    let report = support::validate_gltf(&file);
+    assert!(
+        report.errors > 0,
+        "a missing .bin must be an error: {report:?}"
+    );
+}
+
+#[test]
+#[should_panic(expected = "could not validate")]
+fn a_file_the_validator_cannot_read_panics() {
+    let dir = support::scratch_dir("validator_harness/not_gltf");
+    let file = dir.join("not.glb");
+    std::fs::write(&file, b"this is not glTF").unwrap();
+    support::validate_gltf(&file);
+}

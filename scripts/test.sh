@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The project's test command: ./scripts/test.sh
+#
+# It installs what the tests need on a fresh Debian machine and then runs every test of
+# the workspace. Tests that need a tool (such as the glTF-Validator) fail loudly when it
+# is missing instead of skipping, so this script is the one place that provides them.
+set -euo pipefail
+
+# Run from the workspace root whatever the caller's folder, because the paths below are
+# relative to it.
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+log() { printf 'test.sh: %s\n' "$*" >&2; }
+
+# apt-get update is slow and needs the network, so it runs at most once, and only when a
+# package is actually missing.
+apt_updated=0
+apt_install() {
+    if [ "$(id -u)" -ne 0 ]; then
+        log "cannot install $* without root; install it by hand and run again"
+        exit 1
+    fi
+    if [ "$apt_updated" -eq 0 ]; then
+        apt-get update || { log "apt-get update failed"; exit 1; }
+        apt_updated=1
+    fi
+    DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends "$@" \
+        || { log "apt-get install $* failed"; exit 1; }
+}
+
+# --- node and npm: the Khronos glTF-Validator runs under node. ---
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+    log "installing nodejs and npm"
+    apt_install nodejs npm
+fi
+# npm ci installs exactly what package-lock.json pins and refuses a lock that disagrees
+# with package.json, so the validator version can never drift. It is quick when the
+# packages are already in npm's cache.
+npm ci --prefix tools/gltf-validator --no-audit --no-fund
+
+# --- Further test tools go here (later issues: chromium for the viewer tests, ---
+# --- glslang-tools for the shader tests), each installed with apt_install.     ---
+
+# Release, because the bake tests are compute-heavy. exec hands cargo's exit code back to
+# the caller unchanged.
+exec cargo test --workspace --release "$@"
