@@ -68,6 +68,19 @@ enum Command {
         #[arg(long, value_name = "PNG")]
         difference: Option<PathBuf>,
     },
+    /// Time bakes at several atlas resolutions against the raw cost of their rays.
+    ///
+    /// Without SCENE the demo scene is written to a temporary folder and its atlases are
+    /// also compared with the procedural truth (PSNR, coverage).
+    Bench {
+        scene: Option<PathBuf>,
+        /// Atlas resolutions to bake at.
+        #[arg(long, value_delimiter = ',', default_values_t = [1024u32, 2048])]
+        resolutions: Vec<u32>,
+        /// Also write the figures as JSON here.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
 }
 
 /// Progress bars on a terminal, nothing otherwise.
@@ -171,7 +184,33 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             Ok(if report.passed() { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
+        Command::Bench {
+            scene,
+            resolutions,
+            json,
+        } => {
+            let work = std::env::temp_dir().join(format!("paintbake-bench-{}", std::process::id()));
+            let (scene, demo) = match scene {
+                Some(scene) => (scene, false),
+                None => {
+                    eprintln!("writing the demo scene into {}", work.display());
+                    (write_demo(&work, &DemoOptions::default())?, true)
+                }
+            };
+            eprintln!("benchmarking {} at {:?} on {} threads", scene.display(), resolutions, rayon_threads());
+            let runs = paintbake::bench::run(&scene, &resolutions, demo, &work)?;
+            print!("{}", paintbake::bench::table(&runs));
+            if let Some(path) = json {
+                paintbake::io::write_atomic(&path, &serde_json::to_vec_pretty(&runs)?)?;
+            }
+            let _ = std::fs::remove_dir_all(&work);
+            Ok(ExitCode::SUCCESS)
+        }
     }
+}
+
+fn rayon_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 fn write_differences(report: &paintbake::diff::DiffReport, path: &Path) -> anyhow::Result<()> {

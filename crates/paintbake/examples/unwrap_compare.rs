@@ -9,9 +9,10 @@
 //! For every mesh, resolution and method it prints one row of a Markdown table: the time
 //! of the unwrap call, the charts the unwrapper reports, the texel utilisation (summed UV
 //! area over the atlas) and the smallest gap between charts, measured independently by
-//! rasterising the result with `measure_atlas`. Each case runs twice and the faster run is
-//! reported, so one-off costs (thread-pool start-up, page faults) do not skew the figures;
-//! both unwrappers are deterministic, so the two runs produce the same atlas.
+//! rasterising the result with `measure_atlas`. Cases that take under two seconds run
+//! twice and the faster run is reported, so one-off costs (thread-pool start-up, page
+//! faults) do not skew the small figures; both unwrappers are deterministic, so the two
+//! runs produce the same atlas.
 
 use std::f32::consts::{PI, TAU};
 
@@ -182,6 +183,9 @@ fn vase_with_handle() -> Vec<Part> {
     vec![body, handle]
 }
 
+/// Cases faster than this are run a second time (see `main`).
+const QUICK_SECONDS: f64 = 2.0;
+
 type Unwrapper = fn(&[UnwrapInput], u32, u32) -> paintbake::Result<(Vec<UnwrapOutput>, UnwrapStats)>;
 
 fn main() {
@@ -207,26 +211,42 @@ fn main() {
         let triangles: usize = parts.iter().map(|p| p.indices.len() / 3).sum();
         for resolution in [1024, 2048] {
             for (method, unwrap) in methods {
-                // Two runs of the same deterministic unwrap; the faster one is reported.
+                // Quick cases run twice and report the faster run; slow ones run once,
+                // since start-up costs no longer matter there.
                 let first = unwrap(&inputs, resolution, padding);
-                let second = unwrap(&inputs, resolution, padding);
-                match (first, second) {
-                    (Ok(a), Ok(b)) => {
-                        let (outputs, stats) = if b.1.seconds < a.1.seconds { b } else { a };
-                        let m = measure_atlas(&inputs, &outputs, resolution);
-                        let gap = m.min_gap.map_or("-".to_string(), |g| g.to_string());
-                        println!(
-                            "| {name} | {triangles} | {resolution} | {method} | {:.3} | {} | {:.1}% | {gap} |",
-                            stats.seconds,
-                            stats.charts,
-                            stats.utilization * 100.0
-                        );
+                let second = match &first {
+                    Ok((_, stats)) if stats.seconds < QUICK_SECONDS => {
+                        unwrap(&inputs, resolution, padding)
                     }
-                    (Err(e), _) | (_, Err(e)) => {
+                    _ => Err(paintbake::Error::atlas("not repeated")),
+                };
+                match (first, second) {
+                    (Ok(a), Ok(b)) if b.1.seconds < a.1.seconds => report(name, triangles, resolution, method, &inputs, b),
+                    (Ok(a), _) => report(name, triangles, resolution, method, &inputs, a),
+                    (Err(e), _) => {
                         println!("| {name} | {triangles} | {resolution} | {method} | failed: {e} | | | |");
                     }
                 }
             }
         }
     }
+}
+
+/// Prints one table row, measuring the atlas independently of the unwrapper.
+fn report(
+    name: &str,
+    triangles: usize,
+    resolution: u32,
+    method: &str,
+    inputs: &[UnwrapInput],
+    (outputs, stats): (Vec<UnwrapOutput>, UnwrapStats),
+) {
+    let m = measure_atlas(inputs, &outputs, resolution);
+    let gap = m.min_gap.map_or("-".to_string(), |g| g.to_string());
+    println!(
+        "| {name} | {triangles} | {resolution} | {method} | {:.3} | {} | {:.1}% | {gap} |",
+        stats.seconds,
+        stats.charts,
+        stats.utilization * 100.0
+    );
 }

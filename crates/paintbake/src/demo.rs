@@ -247,12 +247,18 @@ pub const DEMO_FOV_DEG: f32 = 24.0;
 /// scene.toml. Returns the scene file's path.
 pub fn write_demo(dir: &Path, options: &DemoOptions) -> Result<PathBuf> {
     let mesh = vase_mesh(options.segments);
+    write_painted_scene(dir, &mesh, &demo_views(), options, UvSource::Auto)
+}
+
+/// Writes a scene for any mesh whose paintings are renderings of [`surface_colour`] from
+/// `views` at the [`SHADES`]: mesh.glb, the paintings and scene.toml. Tests use it to build
+/// scenes with known truth around procedural meshes.
+pub fn write_painted_scene(dir: &Path, mesh: &Mesh, views: &[DemoView], options: &DemoOptions, uv: UvSource) -> Result<PathBuf> {
     let geometry = mesh.world();
     let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
     let size = options.painting_size;
-    let mut files: Vec<(PathBuf, Vec<u8>)> = vec![(dir.join("mesh.glb"), mesh_glb(&mesh)?)];
+    let mut files: Vec<(PathBuf, Vec<u8>)> = vec![(dir.join("mesh.glb"), mesh_glb(mesh)?)];
 
-    let views = demo_views();
     let rendered: Vec<Vec<(String, Vec<u8>)>> = views
         .par_iter()
         .map(|v| {
@@ -313,7 +319,7 @@ pub fn write_demo(dir: &Path, options: &DemoOptions) -> Result<PathBuf> {
     let scene = SceneFile {
         mesh: "mesh.glb".into(),
         atlas: AtlasSection {
-            uv: UvSource::Auto,
+            uv,
             resolution: options.resolution,
             padding: 4,
         },
@@ -323,7 +329,10 @@ pub fn write_demo(dir: &Path, options: &DemoOptions) -> Result<PathBuf> {
         ambient: None,
     };
     let scene_path = dir.join("scene.toml");
-    let header = "# The paintbake demo: a two-handled vase painted from twelve views at three shade values.\n# Written by `paintbake demo`; bake it with `paintbake bake scene.toml -o vase.glb`.\n\n";
+    let header = format!(
+        "# A paintbake scene painted from {} views at three shade values, written by paintbake.\n# Bake it with `paintbake bake scene.toml -o out.glb`.\n\n",
+        views.len()
+    );
     files.push((scene_path.clone(), format!("{header}{}", scene.to_toml()).into_bytes()));
     write_all_atomic(&files)?;
     Ok(scene_path)

@@ -14,6 +14,7 @@
 pub mod accuracy;
 pub mod atlas;
 pub mod bake;
+pub mod bench;
 pub mod camera;
 pub mod demo;
 pub mod diff;

@@ -31,6 +31,8 @@ pub struct JobOptions {
     /// Where to write the JSON report.
     pub report: Option<PathBuf>,
     pub bake: BakeOptions,
+    /// Keep every ray cast (see [`SceneBvh::take_log`]), for benchmarks.
+    pub log_rays: bool,
 }
 
 /// Seconds spent in each stage.
@@ -133,7 +135,10 @@ pub fn bake_scene(scene_path: &Path, output: &Path, options: &JobOptions, progre
 
     let geometry = mesh.world();
     let t = Instant::now();
-    let bvh = SceneBvh::build(&geometry, options.bake.bvh);
+    let mut bvh = SceneBvh::build(&geometry, options.bake.bvh);
+    if options.log_rays {
+        bvh.enable_ray_log();
+    }
     timings.bvh = t.elapsed().as_secs_f64();
 
     let t = Instant::now();

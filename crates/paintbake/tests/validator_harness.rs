@@ -78,21 +78,25 @@ fn an_accessor_longer_than_its_buffer_view_is_an_error() {
     // Four VEC3 floats need 48 bytes; the view holds 36.
     std::fs::write(&file, glb(&triangle_json(4, None), &triangle_positions())).unwrap();
     let report = support::validate_gltf(&file);
-    assert!(report.errors > 0, "the validator missed the error: {report:?}");
+    assert!(
+        report.errors > 0,
+        "the validator missed the error: {report:?}"
+    );
     assert!(
         !report.listing(0).is_empty(),
         "errors are counted but not listed: {report:?}"
     );
     let panic = std::panic::catch_unwind(|| report.assert_clean())
         .expect_err("assert_clean must panic on errors");
-    let message = panic
-        .downcast_ref::<String>()
-        .cloned()
-        .unwrap_or_default();
-    assert!(
-        message.contains(&report.messages[0].0) || message.contains("error"),
-        "assert_clean's message does not list the errors: {message}"
-    );
+    let message = panic.downcast_ref::<String>().cloned().unwrap_or_default();
+    for (code, _, severity, _) in &report.messages {
+        if *severity <= 1 {
+            assert!(
+                message.contains(code.as_str()),
+                "assert_clean's message does not list {code}: {message}"
+            );
+        }
+    }
 }
 
 #[test]

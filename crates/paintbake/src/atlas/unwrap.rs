@@ -636,28 +636,31 @@ fn silence_xatlas() {
 /// Packs the computed charts into a single `resolution`-sized page at close to the highest
 /// texel density that fits, and returns the atlas description.
 ///
-/// With a fixed resolution and `texelsPerUnit = 0`, xatlas guesses a density that would
-/// fill the page at 75% utilisation; the guess ignores padding and is usually too high,
-/// and then xatlas silently opens more pages. The charts must share one page, so the
-/// density is searched: while nothing fits, it is lowered by the measured overflow (the
-/// pages' padded-chart utilisation summed, against what the first page holds); while
-/// nothing has overflowed, it is raised towards 80% padded utilisation; once both a
-/// fitting and an overflowing density are known, the interval is bisected until the two
-/// are within [`DENSITY_TOLERANCE`]. PackCharts restores the parameterisation before
-/// packing and its random placement is seeded the same way on every call, so packing
-/// again at the best fitting density reproduces that packing.
+/// xatlas has two packing modes. With a fixed `resolution` it fills pages of exactly that
+/// size and silently opens more pages when its density guess (75% utilisation, ignoring
+/// padding) is too high, which it usually is. Without one it packs a single atlas that
+/// grows as needed, and that mode is also two to three times faster per packing, because
+/// it places each chart among the few positions next to the current extent. So the
+/// growing mode is used, and the texel density is searched until the grown atlas just
+/// fits the page: the atlas extent is proportional to the density, so each round aims
+/// the density at the page edge, and once a fitting and an overflowing density are known
+/// the interval is narrowed until they are within [`DENSITY_TOLERANCE`]. PackCharts
+/// restores the parameterisation before packing and seeds its random placement the same
+/// way on every call, so packing again at the best fitting density reproduces it.
+///
+/// The texel coordinates of the grown atlas start at its top-left corner, so dividing them
+/// by `resolution` (not by the grown size) places the charts on the page unchanged.
 fn pack_one_page(
     atlas: &XatlasHandle,
     resolution: u32,
     padding: u32,
 ) -> Result<xatlas_ffi::Atlas> {
     let base = xatlas_ffi::PackOptions {
-        resolution,
         // Padding is only honoured in conservative mode.
         conservative: true,
         padding,
         // A chart's padded bitmap is its size + 1 + padding texels wide and must fit the
-        // page, or xatlas places it overlapping; larger charts are scaled down instead.
+        // page; larger charts are scaled down instead.
         maxChartSize: resolution - padding - 1,
         ..Default::default()
     };
@@ -673,18 +676,12 @@ fn pack_one_page(
             *atlas.0
         }
     };
-    let check_size = |packed: xatlas_ffi::Atlas| {
-        if packed.width == resolution && packed.height == resolution {
-            Ok(packed)
-        } else {
-            Err(Error::atlas(format!(
-                "xatlas packed a {}x{} atlas instead of {resolution}x{resolution}",
-                packed.width, packed.height
-            )))
-        }
+    let fits = |packed: &xatlas_ffi::Atlas| {
+        packed.atlasCount <= 1 && packed.width <= resolution && packed.height <= resolution
     };
 
-    let (mut fits, mut overflows) = (None::<f32>, None::<f32>);
+    let page = resolution as f32;
+    let (mut best_fit, mut least_overflow) = (None::<f32>, None::<f32>);
     // 0 asks xatlas for its own estimate on the first round.
     let mut density = 0.0f32;
     let mut current = None;
@@ -693,25 +690,23 @@ fn pack_one_page(
         if packed.chartCount == 0 {
             return Ok(packed);
         }
-        // SAFETY: `utilization` holds `atlasCount` floats after PackCharts.
-        let pages = unsafe { slice_or_empty(packed.utilization, packed.atlasCount) };
         let used = packed.texelsPerUnit;
-        if packed.atlasCount == 1 {
-            fits = Some(fits.map_or(used, |f| f.max(used)));
-            current = Some(packed);
+        let extent = packed.width.max(packed.height).max(1) as f32;
+        if fits(&packed) {
+            best_fit = Some(best_fit.map_or(used, |f| f.max(used)));
+            current = (best_fit == Some(used)).then_some(packed);
         } else {
-            overflows = Some(overflows.map_or(used, |o| o.min(used)));
+            least_overflow = Some(least_overflow.map_or(used, |o| o.min(used)));
             current = None;
         }
-        let first = pages.first().copied().unwrap_or(0.0).max(0.05);
-        let next = match (fits, overflows) {
+        let aim = used * page / extent;
+        let next = match (best_fit, least_overflow) {
             (Some(lo), Some(hi)) if hi <= lo * DENSITY_TOLERANCE => break,
+            (Some(_), None) if extent * DENSITY_TOLERANCE >= page => break,
+            (Some(lo), Some(hi)) if aim > lo && aim < hi => aim,
             (Some(lo), Some(hi)) => (lo * hi).sqrt(),
-            (None, Some(hi)) => {
-                let needed: f32 = pages.iter().sum();
-                hi * ((first / needed.max(first)).sqrt() * 0.97).clamp(0.3, 0.97)
-            }
-            (Some(lo), None) => lo * (0.8 / first).sqrt().clamp(DENSITY_TOLERANCE, 1.5),
+            (Some(lo), None) => aim.max(lo * DENSITY_TOLERANCE),
+            (None, Some(hi)) => (aim * 0.99).min(hi / DENSITY_TOLERANCE),
             (None, None) => break,
         };
         if !(next.is_finite() && next > 0.0) {
@@ -719,17 +714,17 @@ fn pack_one_page(
         }
         density = next;
     }
-    match (current, fits) {
+    match (current, best_fit) {
         // The last packing is the best one that fits.
-        (Some(packed), _) => check_size(packed),
+        (Some(packed), _) => Ok(packed),
         (None, Some(best)) => {
             let packed = pack(best);
-            if packed.atlasCount == 1 {
-                check_size(packed)
+            if fits(&packed) {
+                Ok(packed)
             } else {
                 Err(Error::atlas(format!(
-                    "xatlas packed {} pages when repeating a one-page packing",
-                    packed.atlasCount
+                    "xatlas packed {}x{} texels when repeating a packing that fit {resolution}x{resolution}",
+                    packed.width, packed.height
                 )))
             }
         }
