@@ -182,7 +182,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             if let Some(path) = difference {
                 write_differences(&report, &path)?;
             }
-            Ok(if report.passed() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+            Ok(if report.passed() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
         }
         Command::Bench {
             scene,
@@ -197,7 +201,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     (write_demo(&work, &DemoOptions::default())?, true)
                 }
             };
-            eprintln!("benchmarking {} at {:?} on {} threads", scene.display(), resolutions, rayon_threads());
+            eprintln!(
+                "benchmarking {} at {:?} on {} threads",
+                scene.display(),
+                resolutions,
+                rayon_threads()
+            );
             let runs = paintbake::bench::run(&scene, &resolutions, demo, &work)?;
             print!("{}", paintbake::bench::table(&runs));
             if let Some(path) = json {
@@ -219,8 +228,15 @@ fn write_differences(report: &paintbake::diff::DiffReport, path: &Path) -> anyho
         let target = if single {
             path.to_path_buf()
         } else {
-            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("difference");
-            let label: String = image.label.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect();
+            let stem = path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("difference");
+            let label: String = image
+                .label
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+                .collect();
             path.with_file_name(format!("{stem}_{label}.png"))
         };
         let png = paintbake::diff::difference_png(image)?;

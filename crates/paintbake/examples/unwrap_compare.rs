@@ -57,7 +57,12 @@ fn lathe(profile: &[(f32, f32)], segments: u32, cap_bottom: bool) -> Part {
     let mut indices = Vec::new();
     for ring in 0..profile.len() - 1 {
         for s in 0..segments {
-            let (a, b, c, d) = (at(ring, s), at(ring, s + 1), at(ring + 1, s), at(ring + 1, s + 1));
+            let (a, b, c, d) = (
+                at(ring, s),
+                at(ring, s + 1),
+                at(ring + 1, s),
+                at(ring + 1, s + 1),
+            );
             indices.extend([a, c, d, a, d, b]);
         }
     }
@@ -89,7 +94,11 @@ fn uv_sphere(radius: f32, rings: u32, segments: u32) -> Part {
                 TAU * s as f32 / segments as f32
             };
             positions.push(
-                Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()) * radius,
+                Vec3::new(
+                    theta.sin() * phi.cos(),
+                    theta.cos(),
+                    theta.sin() * phi.sin(),
+                ) * radius,
             );
         }
     }
@@ -186,7 +195,8 @@ fn vase_with_handle() -> Vec<Part> {
 /// Cases faster than this are run a second time (see `main`).
 const QUICK_SECONDS: f64 = 2.0;
 
-type Unwrapper = fn(&[UnwrapInput], u32, u32) -> paintbake::Result<(Vec<UnwrapOutput>, UnwrapStats)>;
+type Unwrapper =
+    fn(&[UnwrapInput], u32, u32) -> paintbake::Result<(Vec<UnwrapOutput>, UnwrapStats)>;
 
 fn main() {
     let padding = 4;
@@ -199,7 +209,8 @@ fn main() {
         ("vase + handle (2 parts)", vase_with_handle()),
         ("dense sphere", vec![uv_sphere(1.0, 224, 224)]),
     ];
-    let methods: [(&str, Unwrapper); 2] = [("xatlas", xatlas_unwrap), ("uvunwrap", uvunwrap_unwrap)];
+    let methods: [(&str, Unwrapper); 2] =
+        [("xatlas", xatlas_unwrap), ("uvunwrap", uvunwrap_unwrap)];
 
     println!("padding {padding} texels; seconds: faster of two runs of the unwrap call\n");
     println!(
@@ -221,10 +232,14 @@ fn main() {
                     _ => Err(paintbake::Error::atlas("not repeated")),
                 };
                 match (first, second) {
-                    (Ok(a), Ok(b)) if b.1.seconds < a.1.seconds => report(name, triangles, resolution, method, &inputs, b),
+                    (Ok(a), Ok(b)) if b.1.seconds < a.1.seconds => {
+                        report(name, triangles, resolution, method, &inputs, b)
+                    }
                     (Ok(a), _) => report(name, triangles, resolution, method, &inputs, a),
                     (Err(e), _) => {
-                        println!("| {name} | {triangles} | {resolution} | {method} | failed: {e} | | | |");
+                        println!(
+                            "| {name} | {triangles} | {resolution} | {method} | failed: {e} | | | |"
+                        );
                     }
                 }
             }

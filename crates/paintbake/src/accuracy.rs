@@ -38,7 +38,11 @@ pub struct Accuracy {
 
 /// PSNR in dB of a root mean square error against peak 1.0.
 pub fn psnr(rmse: f64) -> f64 {
-    if rmse == 0.0 { f64::INFINITY } else { -20.0 * rmse.log10() }
+    if rmse == 0.0 {
+        f64::INFINITY
+    } else {
+        -20.0 * rmse.log10()
+    }
 }
 
 /// Compares `baked` with `truth(position, shade)` at every covered interior texel.
@@ -60,7 +64,10 @@ pub fn measure(
                 .map(|t| {
                     let got = level.texels[(t.y * res + t.x) as usize].truncate();
                     let d = got - truth(t.position, level.shade);
-                    (d.length_squared() as f64 / 3.0, d.abs().max_element() as f64)
+                    (
+                        d.length_squared() as f64 / 3.0,
+                        d.abs().max_element() as f64,
+                    )
                 })
                 .collect();
             let n = errors.len().max(1);
@@ -81,7 +88,10 @@ pub fn measure(
         Some((bvh, geometry, views)) => {
             let mut seen = vec![false; texels.texels.len()];
             for view in views {
-                for (s, v) in seen.iter_mut().zip(seen_texels(bvh, geometry, texels, view)) {
+                for (s, v) in seen
+                    .iter_mut()
+                    .zip(seen_texels(bvh, geometry, texels, view))
+                {
                     *s |= v;
                 }
             }
@@ -100,6 +110,10 @@ pub fn measure(
     Accuracy {
         levels,
         seen_texels: seen,
-        coverage_of_seen: if seen > 0 { covered_seen as f64 / seen as f64 } else { 0.0 },
+        coverage_of_seen: if seen > 0 {
+            covered_seen as f64 / seen as f64
+        } else {
+            0.0
+        },
     }
 }

@@ -17,8 +17,8 @@ use std::time::Instant;
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
-use crate::atlas::dilate::dilate;
 use crate::atlas::TexelGeometry;
+use crate::atlas::dilate::dilate;
 use crate::mesh::WorldGeometry;
 use crate::painting::{PaintingImages, interpolate};
 use crate::scene::PaintingKind;
@@ -236,7 +236,13 @@ pub fn bake(
                 }
             }
             // Uncovered surface texels and the gutter, filled from covered neighbours.
-            dilate(&mut atlas, &mut filled, resolution as usize, resolution as usize, None);
+            dilate(
+                &mut atlas,
+                &mut filled,
+                resolution as usize,
+                resolution as usize,
+                None,
+            );
             if filled.iter().any(|f| !f) {
                 // Nothing was covered at all: a flat mid grey is better than black holes.
                 for (v, f) in atlas.iter_mut().zip(&filled) {
@@ -245,7 +251,10 @@ pub fn bake(
                     }
                 }
             }
-            ShadeAtlas { shade, texels: atlas }
+            ShadeAtlas {
+                shade,
+                texels: atlas,
+            }
         })
         .collect();
 
@@ -258,7 +267,11 @@ pub fn bake(
         stats: BakeStats {
             surface_texels: surface,
             covered_texels: covered_count,
-            coverage: if surface > 0 { covered_count as f64 / surface as f64 } else { 0.0 },
+            coverage: if surface > 0 {
+                covered_count as f64 / surface as f64
+            } else {
+                0.0
+            },
             uncovered_texels: uncovered,
             overlapping_texels: texels.overlapping_texels,
             rays_cast: bvh.rays_cast() - rays_before,

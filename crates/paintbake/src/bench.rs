@@ -32,7 +32,12 @@ pub struct BenchRun {
 
 /// Bakes `scene` (written by [`crate::demo::write_demo`] when `demo` is true) at each
 /// resolution into `work_dir`, measuring as described in the module doc.
-pub fn run(scene_path: &Path, resolutions: &[u32], demo: bool, work_dir: &Path) -> Result<Vec<BenchRun>> {
+pub fn run(
+    scene_path: &Path,
+    resolutions: &[u32],
+    demo: bool,
+    work_dir: &Path,
+) -> Result<Vec<BenchRun>> {
     let scene = Scene::load(scene_path)?;
     let views = views_of(&scene)?;
     let mut runs = Vec::new();
@@ -42,7 +47,12 @@ pub fn run(scene_path: &Path, resolutions: &[u32], demo: bool, work_dir: &Path) 
             log_rays: true,
             ..Default::default()
         };
-        let outcome = bake_scene(scene_path, &work_dir.join(format!("bench_{resolution}.glb")), &options, &Quiet)?;
+        let outcome = bake_scene(
+            scene_path,
+            &work_dir.join(format!("bench_{resolution}.glb")),
+            &options,
+            &Quiet,
+        )?;
         let rays = outcome.bvh.take_log();
         let start = Instant::now();
         let hits = outcome.bvh.replay(&rays);
@@ -51,7 +61,12 @@ pub fn run(scene_path: &Path, resolutions: &[u32], demo: bool, work_dir: &Path) 
         std::hint::black_box(hits);
         let accuracy = demo.then(|| {
             let geometry = outcome.mesh.world();
-            measure(&outcome.baked, &outcome.texels, &surface_colour, Some((&outcome.bvh, &geometry, &views)))
+            measure(
+                &outcome.baked,
+                &outcome.texels,
+                &surface_colour,
+                Some((&outcome.bvh, &geometry, &views)),
+            )
         });
         runs.push(BenchRun {
             resolution,
@@ -84,8 +99,19 @@ pub fn table(runs: &[BenchRun]) -> String {
             .unwrap_or(("-".into(), "-".into()));
         out += &format!(
             "{:>10}  {:>7.3}  {:>7.3}  {:>8.3}  {:>5.3}  {:>8.3}  {:>6.3}  {:>8.3}  {:>8}  {:>10.3}  {:>8.2}  {:>11}  {:>13}\n",
-            r.resolution, t.total, t.atlas, t.images, t.bvh, t.rasterize, t.bake, t.export, r.rays, r.raw_ray_seconds,
-            r.bake_over_raw_rays, psnr, cov
+            r.resolution,
+            t.total,
+            t.atlas,
+            t.images,
+            t.bvh,
+            t.rasterize,
+            t.bake,
+            t.export,
+            r.rays,
+            r.raw_ray_seconds,
+            r.bake_over_raw_rays,
+            psnr,
+            cov
         );
     }
     out

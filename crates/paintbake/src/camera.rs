@@ -111,9 +111,10 @@ impl Camera {
                 let dir = (self.forward + self.right * ndc.x + self.true_up * ndc.y).normalize();
                 (self.eye, dir)
             }
-            Projection::Orthographic { .. } => {
-                (self.eye + self.right * ndc.x + self.true_up * ndc.y, self.forward)
-            }
+            Projection::Orthographic { .. } => (
+                self.eye + self.right * ndc.x + self.true_up * ndc.y,
+                self.forward,
+            ),
         }
     }
 
@@ -144,7 +145,9 @@ mod tests {
             Vec3::new(0.0, 0.5, 3.0),
             Vec3::new(0.0, 0.5, 0.0),
             Vec3::Y,
-            Projection::Perspective { fov_y: 40f32.to_radians() },
+            Projection::Perspective {
+                fov_y: 40f32.to_radians(),
+            },
             1.5,
         )
         .unwrap()
@@ -167,11 +170,26 @@ mod tests {
             Projection::Perspective { fov_y: 0.7 },
             Projection::Orthographic { height: 2.0 },
         ] {
-            let c = Camera::new(Vec3::new(1.0, 2.0, 3.0), Vec3::ZERO, Vec3::Y, projection, 0.75).unwrap();
-            for uv in [Vec2::new(0.1, 0.2), Vec2::new(0.9, 0.5), Vec2::new(0.5, 0.99)] {
+            let c = Camera::new(
+                Vec3::new(1.0, 2.0, 3.0),
+                Vec3::ZERO,
+                Vec3::Y,
+                projection,
+                0.75,
+            )
+            .unwrap();
+            for uv in [
+                Vec2::new(0.1, 0.2),
+                Vec2::new(0.9, 0.5),
+                Vec2::new(0.5, 0.99),
+            ] {
                 let (o, d) = c.ray(uv);
                 let back = c.project(o + d * 2.5).unwrap();
-                assert!((back.uv - uv).length() < 1e-5, "{projection:?} {uv} -> {}", back.uv);
+                assert!(
+                    (back.uv - uv).length() < 1e-5,
+                    "{projection:?} {uv} -> {}",
+                    back.uv
+                );
             }
         }
     }
@@ -181,6 +199,15 @@ mod tests {
         let p = Projection::Perspective { fov_y: 0.7 };
         assert!(Camera::new(Vec3::ONE, Vec3::ONE, Vec3::Y, p, 1.0).is_none());
         assert!(Camera::new(Vec3::Y, Vec3::ZERO, Vec3::Y, p, 1.0).is_none());
-        assert!(Camera::new(Vec3::Z, Vec3::ZERO, Vec3::Y, Projection::Perspective { fov_y: 0.0 }, 1.0).is_none());
+        assert!(
+            Camera::new(
+                Vec3::Z,
+                Vec3::ZERO,
+                Vec3::Y,
+                Projection::Perspective { fov_y: 0.0 },
+                1.0
+            )
+            .is_none()
+        );
     }
 }

@@ -19,7 +19,10 @@ use crate::export::{encode_png_srgb, mesh_glb};
 use crate::io::write_all_atomic;
 use crate::mesh::Mesh;
 use crate::render::render_view;
-use crate::scene::{AtlasSection, CameraSpec, PaintingKind, PaintingSpec, SceneFile, ShadeSpec, ShadingSection, UvSource};
+use crate::scene::{
+    AtlasSection, CameraSpec, PaintingKind, PaintingSpec, SceneFile, ShadeSpec, ShadingSection,
+    UvSource,
+};
 use crate::visibility::{BvhPreset, SceneBvh, View};
 
 /// Settings of the demo scene.
@@ -162,8 +165,10 @@ pub fn vase_mesh(segments: u32) -> Mesh {
 
 fn bezier(c: &[Vec2; 4], t: f32) -> (Vec2, Vec2) {
     let u = 1.0 - t;
-    let point = c[0] * u * u * u + c[1] * 3.0 * u * u * t + c[2] * 3.0 * u * t * t + c[3] * t * t * t;
-    let tangent = (c[1] - c[0]) * 3.0 * u * u + (c[2] - c[1]) * 6.0 * u * t + (c[3] - c[2]) * 3.0 * t * t;
+    let point =
+        c[0] * u * u * u + c[1] * 3.0 * u * u * t + c[2] * 3.0 * u * t * t + c[3] * t * t * t;
+    let tangent =
+        (c[1] - c[0]) * 3.0 * u * u + (c[2] - c[1]) * 6.0 * u * t + (c[3] - c[2]) * 3.0 * t * t;
     (point, tangent)
 }
 
@@ -209,7 +214,13 @@ pub struct DemoView {
 pub fn demo_views() -> Vec<DemoView> {
     let d = 3.2;
     let c = demo_target();
-    let view = |name, eye, at, up, layer| DemoView { name, eye, at, up, layer };
+    let view = |name, eye, at, up, layer| DemoView {
+        name,
+        eye,
+        at,
+        up,
+        layer,
+    };
     let mut views = vec![
         view("front", c + Vec3::Z * d, c, Vec3::Y, 0),
         view("back", c - Vec3::Z * d, c, Vec3::Y, 0),
@@ -253,7 +264,13 @@ pub fn write_demo(dir: &Path, options: &DemoOptions) -> Result<PathBuf> {
 /// Writes a scene for any mesh whose paintings are renderings of [`surface_colour`] from
 /// `views` at the [`SHADES`]: mesh.glb, the paintings and scene.toml. Tests use it to build
 /// scenes with known truth around procedural meshes.
-pub fn write_painted_scene(dir: &Path, mesh: &Mesh, views: &[DemoView], options: &DemoOptions, uv: UvSource) -> Result<PathBuf> {
+pub fn write_painted_scene(
+    dir: &Path,
+    mesh: &Mesh,
+    views: &[DemoView],
+    options: &DemoOptions,
+    uv: UvSource,
+) -> Result<PathBuf> {
     let geometry = mesh.world();
     let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
     let size = options.painting_size;
@@ -262,8 +279,16 @@ pub fn write_painted_scene(dir: &Path, mesh: &Mesh, views: &[DemoView], options:
     let rendered: Vec<Vec<(String, Vec<u8>)>> = views
         .par_iter()
         .map(|v| {
-            let camera = Camera::new(v.eye, v.at, v.up, Projection::Perspective { fov_y: DEMO_FOV_DEG.to_radians() }, 1.0)
-                .expect("demo cameras are valid");
+            let camera = Camera::new(
+                v.eye,
+                v.at,
+                v.up,
+                Projection::Perspective {
+                    fov_y: DEMO_FOV_DEG.to_radians(),
+                },
+                1.0,
+            )
+            .expect("demo cameras are valid");
             let view = View {
                 camera,
                 width: size,
@@ -274,7 +299,13 @@ pub fn write_painted_scene(dir: &Path, mesh: &Mesh, views: &[DemoView], options:
             SHADES
                 .iter()
                 .map(|&shade| {
-                    let image = render_view(&bvh, &geometry, &view, &|p, _| surface_colour(p, shade), Vec3::splat(0.18));
+                    let image = render_view(
+                        &bvh,
+                        &geometry,
+                        &view,
+                        &|p, _| surface_colour(p, shade),
+                        Vec3::splat(0.18),
+                    );
                     let png = encode_png_srgb(&image.pixels, size, size)?;
                     Ok((format!("{}_{}.png", v.name, shade_label(shade)), png))
                 })
@@ -333,17 +364,23 @@ pub fn write_painted_scene(dir: &Path, mesh: &Mesh, views: &[DemoView], options:
         "# A paintbake scene painted from {} views at three shade values, written by paintbake.\n# Bake it with `paintbake bake scene.toml -o out.glb`.\n\n",
         views.len()
     );
-    files.push((scene_path.clone(), format!("{header}{}", scene.to_toml()).into_bytes()));
+    files.push((
+        scene_path.clone(),
+        format!("{header}{}", scene.to_toml()).into_bytes(),
+    ));
     write_all_atomic(&files)?;
     Ok(scene_path)
 }
 
 fn shade_label(shade: f32) -> String {
-    match shade {
-        s if s == 0.0 => "dark".into(),
-        s if s == 1.0 => "lit".into(),
-        s if s == 0.5 => "half".into(),
-        s => format!("{:03}", (s * 100.0).round() as u32),
+    if shade == 0.0 {
+        "dark".into()
+    } else if shade == 1.0 {
+        "lit".into()
+    } else if shade == 0.5 {
+        "half".into()
+    } else {
+        format!("{:03}", (shade * 100.0).round() as u32)
     }
 }
 

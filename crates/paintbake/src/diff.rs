@@ -159,9 +159,12 @@ impl DiffReport {
                 *w = (*w).max(cell.len());
             }
         }
+        // The tolerance is also given in 8-bit steps, the unit PNG references think in.
         let mut out = format!(
-            "compared in {}, tolerance {} per channel\n",
-            self.space, self.tolerance
+            "compared in {}, tolerance {:.6} (= {:.2}/255) per channel\n",
+            self.space,
+            self.tolerance,
+            self.tolerance * 255.0
         );
         let mut line = |cells: &[String]| {
             let mut text = String::new();
@@ -340,11 +343,13 @@ pub fn difference_png(d: &ImageDiff) -> Result<Vec<u8>> {
 ///
 /// The kind is decided by content, not by extension: a GLB (magic `glTF`) or glTF JSON is
 /// taken apart into its atlases; anything else is decoded as an image. A glTF cannot be
-/// compared with an image. For glTF files, atlases are paired by role (see the module
-/// documentation of [`glb_atlases`](self)): the base colour texture, each shade level by
-/// its `shade` value, coverage, shininess, the normal map, and each view painting's mask
-/// and shade levels by name and shade. A role present in one file but not the other is an
-/// error that names it.
+/// compared with an image. The atlases of two glTF files are paired by role: `base colour`
+/// (the core `baseColorTexture`, left out when it is one of the shade levels, as SPEC
+/// "Output" has it, so that one atlas is not reported twice), `normal`, and from
+/// `PAINTBAKE_painted_shading` `shade D` for each shade level by its `shade` value,
+/// `coverage`, `shininess`, `view 'NAME' mask` and `view 'NAME' shade D`; with several
+/// materials each role is prefixed `material N: `. A role present in one file but not the
+/// other is an error that names it.
 pub fn diff_files(a: &Path, b: &Path, tolerance: f64) -> Result<DiffReport> {
     check_tolerance(tolerance)?;
     let bytes_a = std::fs::read(a).map_err(|e| Error::io(a, e))?;
@@ -502,13 +507,7 @@ fn list_or_none(roles: &[String]) -> String {
     }
 }
 
-/// Takes a glTF apart into its atlases, each named by its role.
-///
-/// Roles, per material (prefixed with `material N: ` when a file has several): `base
-/// colour` (the core `baseColorTexture`; left out when it is the same texture as one of
-/// the shade levels, which SPEC "Output" says it is, so the same atlas is not reported
-/// twice), `normal`, and from `PAINTBAKE_painted_shading`: `shade D` per shade level,
-/// `coverage`, `shininess`, `view NAME mask` and `view NAME shade D`.
+/// Takes a glTF apart into its atlases, each named by its role (listed at [`diff_files`]).
 fn glb_atlases(path: &Path, bytes: &[u8]) -> Result<Vec<Atlas>> {
     let mesh_error = |message: String| Error::Mesh {
         file: path.to_path_buf(),
@@ -829,6 +828,95 @@ mod tests {
 
         let err = diff_files(&a, &c, 0.0).unwrap_err().to_string();
         assert!(err.contains("shade 0.5"), "{err}");
+
+        // A glTF and an image cannot be compared.
+        let png = write("a.png", encode_png_grey(&[0.5; 4], 2, 2).unwrap());
+        assert!(diff_files(&a, &png, 0.0).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn image_files_compare_stored_values_unless_png_meets_exr() {
+        use crate::export::{encode_exr, encode_png_srgb};
+        let dir = std::env::temp_dir().join(format!("paintbake-diff-img-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let texels = [Vec4::new(0.5, 0.25, 0.125, 1.0); 6];
+        let write = |name: &str, bytes: Vec<u8>| {
+            let path = dir.join(name);
+            std::fs::write(&path, bytes).unwrap();
+            path
+        };
+        let png = write("atlas.png", encode_png_srgb(&texels, 3, 2).unwrap());
+        let exr = write("atlas.exr", encode_exr(&texels, 3, 2).unwrap());
+        let same = diff_files(&png, &png, 0.0).unwrap();
+        assert_eq!(same.space, Space::Stored);
+        assert!(same.passed());
+        assert_eq!(diff_files(&exr, &exr, 0.0).unwrap().space, Space::Linear);
+        // PNG against EXR: linear light, off only by the 8-bit rounding of the PNG.
+        let mixed = diff_files(&png, &exr, 0.0).unwrap();
+        assert_eq!(mixed.space, Space::Linear);
+        assert!(
+            mixed.images[0].max > 0.0 && mixed.images[0].max < 0.003,
+            "{}",
+            mixed.summary()
+        );
+        let other = write("small.png", encode_png_srgb(&texels[..4], 2, 2).unwrap());
+        let err = diff_files(&png, &other, 0.0).unwrap_err().to_string();
+        assert!(err.contains("3x2") && err.contains("2x2"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn glb_images_are_read_from_the_bin_chunk() {
+        use crate::export::{EXTENSION, GltfAsset, encode_png_grey, encode_png_srgb, to_glb};
+        let dir = std::env::temp_dir().join(format!("paintbake-diff-glb-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // Texture 0 is the lit level and the base colour, texture 1 the dark level and
+        // texture 2 the coverage, as the exporter lays them out.
+        let glb = |lit: f32| {
+            let json = serde_json::json!({
+                "asset": { "version": "2.0" },
+                "textures": [{ "source": 0 }, { "source": 1 }, { "source": 2 }],
+                "materials": [{
+                    "pbrMetallicRoughness": { "baseColorTexture": { "index": 0 } },
+                    "extensions": { EXTENSION: {
+                        "shadeLevels": [{ "shade": 0.0, "texture": { "index": 1 } },
+                                        { "shade": 1.0, "texture": { "index": 0 } }],
+                        "coverageTexture": { "index": 2 }
+                    } }
+                }]
+            });
+            let pngs = [
+                encode_png_srgb(&[Vec4::new(lit, lit, lit, 1.0); 4], 2, 2).unwrap(),
+                encode_png_srgb(&[Vec4::new(0.1, 0.1, 0.1, 1.0); 4], 2, 2).unwrap(),
+                encode_png_grey(&[1.0; 4], 2, 2).unwrap(),
+            ];
+            to_glb(
+                &GltfAsset {
+                    json,
+                    bin: Vec::new(),
+                },
+                &pngs,
+            )
+        };
+        let a = dir.join("a.glb");
+        let b = dir.join("b.glb");
+        std::fs::write(&a, glb(0.5)).unwrap();
+        std::fs::write(&b, glb(0.6)).unwrap();
+        let report = diff_files(&a, &b, DEFAULT_TOLERANCE).unwrap();
+        let labels: Vec<&str> = report.images.iter().map(|d| d.label.as_str()).collect();
+        assert_eq!(labels, ["shade 0", "shade 1", "coverage"]);
+        assert_eq!(report.space, Space::Stored);
+        assert!(!report.passed());
+        // Stored values: the sRGB codes of linear 0.5 and 0.6 differ by 13 steps.
+        let codes = |v: f32| crate::imaging::linear_to_srgb8(v) as f64;
+        let expected = (codes(0.6) - codes(0.5)) / 255.0;
+        assert!(
+            (report.images[1].max - expected).abs() < 1e-6,
+            "{}",
+            report.summary()
+        );
+        assert!(report.images[0].passed() && report.images[2].passed());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

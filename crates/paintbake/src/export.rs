@@ -39,18 +39,32 @@ pub struct GltfAsset {
 pub fn encode_png_srgb(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
     let rgb: Vec<u8> = texels
         .iter()
-        .flat_map(|t| [linear_to_srgb8(t.x), linear_to_srgb8(t.y), linear_to_srgb8(t.z)])
+        .flat_map(|t| {
+            [
+                linear_to_srgb8(t.x),
+                linear_to_srgb8(t.y),
+                linear_to_srgb8(t.z),
+            ]
+        })
         .collect();
     encode_png(&rgb, width, height, image::ExtendedColorType::Rgb8)
 }
 
 /// Encodes single-channel linear values in [0,1] as an 8-bit grey PNG (no sRGB curve).
 pub fn encode_png_grey(values: &[f32], width: u32, height: u32) -> Result<Vec<u8>> {
-    let grey: Vec<u8> = values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8).collect();
+    let grey: Vec<u8> = values
+        .iter()
+        .map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)
+        .collect();
     encode_png(&grey, width, height, image::ExtendedColorType::L8)
 }
 
-fn encode_png(data: &[u8], width: u32, height: u32, color: image::ExtendedColorType) -> Result<Vec<u8>> {
+fn encode_png(
+    data: &[u8],
+    width: u32,
+    height: u32,
+    color: image::ExtendedColorType,
+) -> Result<Vec<u8>> {
     use image::ImageEncoder;
     let mut out = Vec::new();
     image::codecs::png::PngEncoder::new(&mut out)
@@ -65,7 +79,12 @@ pub fn encode_exr(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
     let data: Vec<f32> = texels.iter().flat_map(|t| t.to_array()).collect();
     let mut out = std::io::Cursor::new(Vec::new());
     image::codecs::openexr::OpenExrEncoder::new(&mut out)
-        .write_image(bytemuck_f32(&data), width, height, image::ExtendedColorType::Rgba32F)
+        .write_image(
+            bytemuck_f32(&data),
+            width,
+            height,
+            image::ExtendedColorType::Rgba32F,
+        )
         .map_err(|e| Error::invalid("exr", e.to_string()))?;
     Ok(out.into_inner())
 }
@@ -77,12 +96,20 @@ fn bytemuck_f32(data: &[f32]) -> &[u8] {
 
 /// The coverage image: 1 where a painting covers the texel, 0 elsewhere.
 pub fn coverage_values(baked: &Baked) -> Vec<f32> {
-    baked.covered.iter().map(|&c| if c { 1.0 } else { 0.0 }).collect()
+    baked
+        .covered
+        .iter()
+        .map(|&c| if c { 1.0 } else { 0.0 })
+        .collect()
 }
 
 /// Builds the asset. Images are given as PNG bytes in texture order: index 0 is the
 /// highest shade level, then the other levels from the lowest up, then coverage.
-pub fn build(mesh: &Mesh, baked: &Baked, settings: &ExportSettings) -> Result<(GltfAsset, Vec<Vec<u8>>)> {
+pub fn build(
+    mesh: &Mesh,
+    baked: &Baked,
+    settings: &ExportSettings,
+) -> Result<(GltfAsset, Vec<Vec<u8>>)> {
     let res = baked.resolution;
     let mut pngs = vec![encode_png_srgb(&baked.highest().texels, res, res)?];
     let mut shade_levels = Vec::new();
@@ -117,7 +144,9 @@ pub fn build(mesh: &Mesh, baked: &Baked, settings: &ExportSettings) -> Result<(G
         },
         "extensions": { EXTENSION: extension }
     });
-    let textures: Vec<Value> = (0..pngs.len()).map(|i| json!({ "sampler": 0, "source": i })).collect();
+    let textures: Vec<Value> = (0..pngs.len())
+        .map(|i| json!({ "sampler": 0, "source": i }))
+        .collect();
     let json = json!({
         "asset": { "version": "2.0", "generator": concat!("paintbake ", env!("CARGO_PKG_VERSION")) },
         "extensionsUsed": [EXTENSION],
@@ -132,11 +161,21 @@ pub fn build(mesh: &Mesh, baked: &Baked, settings: &ExportSettings) -> Result<(G
         "accessors": writer.accessors,
         "bufferViews": writer.views,
     });
-    Ok((GltfAsset { json, bin: writer.bin }, pngs))
+    Ok((
+        GltfAsset {
+            json,
+            bin: writer.bin,
+        },
+        pngs,
+    ))
 }
 
 /// Writes the node tree and one mesh per mesh-bearing node; primitives use `material`.
-fn write_nodes(mesh: &Mesh, writer: &mut BufferWriter, material: Option<usize>) -> Result<(Vec<Value>, Vec<Value>)> {
+fn write_nodes(
+    mesh: &Mesh,
+    writer: &mut BufferWriter,
+    material: Option<usize>,
+) -> Result<(Vec<Value>, Vec<Value>)> {
     let mut meshes = Vec::new();
     let mut nodes = Vec::new();
     for node in &mesh.nodes {
@@ -145,7 +184,10 @@ fn write_nodes(mesh: &Mesh, writer: &mut BufferWriter, material: Option<usize>) 
             json_node.insert("name".into(), json!(name));
         }
         if node.local_from_parent != glam::Mat4::IDENTITY {
-            json_node.insert("matrix".into(), json!(node.local_from_parent.to_cols_array()));
+            json_node.insert(
+                "matrix".into(),
+                json!(node.local_from_parent.to_cols_array()),
+            );
         }
         if !node.children.is_empty() {
             json_node.insert("children".into(), json!(node.children));
@@ -162,19 +204,25 @@ fn write_nodes(mesh: &Mesh, writer: &mut BufferWriter, material: Option<usize>) 
                         attributes.insert("TEXCOORD_0".into(), json!(writer.vec2(uvs)));
                     }
                     (None, Some(_)) => {
-                        return Err(Error::atlas(format!("{} has no atlas UVs to export", part.label)));
+                        return Err(Error::atlas(format!(
+                            "{} has no atlas UVs to export",
+                            part.label
+                        )));
                     }
                     (None, None) => {}
                 }
                 let indices = writer.indices(&part.indices, part.positions.len());
-                let mut primitive = json!({ "attributes": attributes, "indices": indices, "mode": 4 });
+                let mut primitive =
+                    json!({ "attributes": attributes, "indices": indices, "mode": 4 });
                 if let Some(m) = material {
                     primitive["material"] = json!(m);
                 }
                 primitives.push(primitive);
             }
             json_node.insert("mesh".into(), json!(meshes.len()));
-            meshes.push(json!({ "name": node.name.clone().unwrap_or_default(), "primitives": primitives }));
+            meshes.push(
+                json!({ "name": node.name.clone().unwrap_or_default(), "primitives": primitives }),
+            );
         }
         nodes.push(Value::Object(json_node));
     }
@@ -195,7 +243,13 @@ pub fn mesh_glb(mesh: &Mesh) -> Result<Vec<u8>> {
         "accessors": writer.accessors,
         "bufferViews": writer.views,
     });
-    Ok(to_glb(&GltfAsset { json, bin: writer.bin }, &[]))
+    Ok(to_glb(
+        &GltfAsset {
+            json,
+            bin: writer.bin,
+        },
+        &[],
+    ))
 }
 
 /// Packages as a binary .glb with the images embedded in the BIN chunk.
@@ -218,7 +272,7 @@ pub fn to_glb(asset: &GltfAsset, pngs: &[Vec<u8>]) -> Vec<u8> {
     json["buffers"] = json!([{ "byteLength": bin.len() }]);
 
     let mut json_bytes = serde_json::to_vec(&json).expect("JSON always serialises");
-    while json_bytes.len() % 4 != 0 {
+    while !json_bytes.len().is_multiple_of(4) {
         json_bytes.push(b' ');
     }
     let total = 12 + 8 + json_bytes.len() + 8 + bin.len();
@@ -259,7 +313,7 @@ pub fn to_gltf_files(asset: &GltfAsset, pngs: &[Vec<u8>], stem: &str) -> Vec<(St
 }
 
 fn align4(bin: &mut Vec<u8>) {
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
 }
@@ -282,10 +336,17 @@ impl BufferWriter {
         self.views.len() - 1
     }
 
-    fn floats(&mut self, values: &[f32], count: usize, kind: &str, min_max: Option<(Vec<f32>, Vec<f32>)>) -> usize {
+    fn floats(
+        &mut self,
+        values: &[f32],
+        count: usize,
+        kind: &str,
+        min_max: Option<(Vec<f32>, Vec<f32>)>,
+    ) -> usize {
         let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
         let view = self.view(&bytes, 34962);
-        let mut accessor = json!({ "bufferView": view, "componentType": 5126, "count": count, "type": kind });
+        let mut accessor =
+            json!({ "bufferView": view, "componentType": 5126, "count": count, "type": kind });
         if let Some((min, max)) = min_max {
             accessor["min"] = json!(min);
             accessor["max"] = json!(max);
@@ -297,8 +358,12 @@ impl BufferWriter {
     fn vec3(&mut self, values: &[Vec3], with_bounds: bool) -> usize {
         let flat: Vec<f32> = values.iter().flat_map(|v| v.to_array()).collect();
         let bounds = with_bounds.then(|| {
-            let min = values.iter().fold(Vec3::splat(f32::INFINITY), |a, b| a.min(*b));
-            let max = values.iter().fold(Vec3::splat(f32::NEG_INFINITY), |a, b| a.max(*b));
+            let min = values
+                .iter()
+                .fold(Vec3::splat(f32::INFINITY), |a, b| a.min(*b));
+            let max = values
+                .iter()
+                .fold(Vec3::splat(f32::NEG_INFINITY), |a, b| a.max(*b));
             (min.to_array().to_vec(), max.to_array().to_vec())
         });
         self.floats(&flat, values.len(), "VEC3", bounds)
@@ -312,7 +377,13 @@ impl BufferWriter {
     fn indices(&mut self, indices: &[u32], vertex_count: usize) -> usize {
         // 16-bit indices where they suffice halve the index data.
         let (bytes, component): (Vec<u8>, u32) = if vertex_count <= u16::MAX as usize {
-            (indices.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect(), 5123)
+            (
+                indices
+                    .iter()
+                    .flat_map(|&i| (i as u16).to_le_bytes())
+                    .collect(),
+                5123,
+            )
         } else {
             (indices.iter().flat_map(|i| i.to_le_bytes()).collect(), 5125)
         };

@@ -96,7 +96,10 @@ impl LinearImage {
         if width == 0 || height == 0 {
             return Err(image_error("the image is empty".into()));
         }
-        let is_float = matches!(format, image::ImageFormat::OpenExr | image::ImageFormat::Hdr);
+        let is_float = matches!(
+            format,
+            image::ImageFormat::OpenExr | image::ImageFormat::Hdr
+        );
         let pixels: Vec<Vec4> = if is_float {
             let rgba = decoded.into_rgba32f();
             if rgba.as_raw().iter().any(|v| !v.is_finite()) {
@@ -117,7 +120,7 @@ impl LinearImage {
                     let a = p[3] as f32 / 65535.0;
                     let channel = |v: u16| match encoding {
                         Encoding::Linear => v as f32 / 65535.0,
-                        Encoding::Srgb if v % 257 == 0 => table[(v / 257) as usize],
+                        Encoding::Srgb if v.is_multiple_of(257) => table[(v / 257) as usize],
                         Encoding::Srgb => srgb_to_linear(v as f32 / 65535.0),
                     };
                     Vec4::new(channel(p[0]) * a, channel(p[1]) * a, channel(p[2]) * a, a)
@@ -184,7 +187,11 @@ impl LinearImage {
                 weight += w;
             }
         }
-        if weight > 0.0 { sum / weight } else { Vec4::ZERO }
+        if weight > 0.0 {
+            sum / weight
+        } else {
+            Vec4::ZERO
+        }
     }
 
     /// Straight (un-premultiplied) RGB and alpha of a pixel.

@@ -38,16 +38,29 @@ impl PaintingImages {
     /// hold finite values and share the aspect of the first shade image.
     pub fn load(scene: &Scene, index: usize) -> Result<Self> {
         let spec: &PaintingSpec = &scene.spec.paintings[index];
-        let read = |relative: &str, encoding: Encoding| -> Result<LinearImage> {
+        // Image problems are reported against the scene file's field, naming the image.
+        let read = |field: &str, relative: &str, encoding: Encoding| -> Result<LinearImage> {
             let path = scene.resolve(relative);
             let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-            LinearImage::decode(&bytes, &path, encoding)
+            LinearImage::decode(&bytes, &path, encoding).map_err(|e| match e {
+                Error::Image { file, message } => {
+                    scene.painting_error(index, field, format!("{}: {message}", file.display()))
+                }
+                other => other,
+            })
         };
         let mut shades = Vec::with_capacity(spec.shades.len());
-        for shade in &spec.shades {
-            shades.push((shade.value, read(&shade.image, Encoding::Srgb)?));
+        for (j, shade) in spec.shades.iter().enumerate() {
+            shades.push((
+                shade.value,
+                read(&format!("shades[{j}].image"), &shade.image, Encoding::Srgb)?,
+            ));
         }
-        let mask = spec.mask.as_deref().map(|m| read(m, Encoding::Linear)).transpose()?;
+        let mask = spec
+            .mask
+            .as_deref()
+            .map(|m| read("mask", m, Encoding::Linear))
+            .transpose()?;
 
         let (reference_file, reference) = (&spec.shades[0].image, &shades[0].1);
         let check = |field: String, file: &str, image: &LinearImage| -> Result<()> {
@@ -84,7 +97,12 @@ impl PaintingImages {
 /// Whether two images have the same aspect ratio, allowing for the rounding of a side to
 /// whole pixels (a 1000x750 and a 500x375 image match, so do 1001x750 and 500x375).
 pub fn same_aspect(a: &LinearImage, b: &LinearImage) -> bool {
-    let (aw, ah, bw, bh) = (a.width as f64, a.height as f64, b.width as f64, b.height as f64);
+    let (aw, ah, bw, bh) = (
+        a.width as f64,
+        a.height as f64,
+        b.width as f64,
+        b.height as f64,
+    );
     // Scale b to a's height and allow one pixel of rounding at the smaller image's scale.
     let scale = ah / bh;
     (aw - bw * scale).abs() <= scale.max(1.0)

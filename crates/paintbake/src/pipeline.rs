@@ -84,7 +84,12 @@ pub struct Quiet;
 impl Progress for Quiet {}
 
 /// Bakes `scene_path` into `output` (.glb, or .gltf + files beside it).
-pub fn bake_scene(scene_path: &Path, output: &Path, options: &JobOptions, progress: &dyn Progress) -> Result<Outcome> {
+pub fn bake_scene(
+    scene_path: &Path,
+    output: &Path,
+    options: &JobOptions,
+    progress: &dyn Progress,
+) -> Result<Outcome> {
     let total = Instant::now();
     let mut timings = Timings::default();
     let mut warnings = Vec::new();
@@ -93,11 +98,23 @@ pub fn bake_scene(scene_path: &Path, output: &Path, options: &JobOptions, progre
     let scene = Scene::load(scene_path)?;
     let resolution = options.resolution.unwrap_or(scene.spec.atlas.resolution);
     if !(16..=crate::scene::MAX_RESOLUTION).contains(&resolution) {
-        return Err(Error::invalid("--resolution", format!("{resolution} is outside 16..={}", crate::scene::MAX_RESOLUTION)));
+        return Err(Error::invalid(
+            "--resolution",
+            format!(
+                "{resolution} is outside 16..={}",
+                crate::scene::MAX_RESOLUTION
+            ),
+        ));
     }
-    let extension = output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let extension = output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
     if !matches!(extension.as_deref(), Some("glb") | Some("gltf")) {
-        return Err(Error::invalid(output.display().to_string(), "the output must end in .glb or .gltf"));
+        return Err(Error::invalid(
+            output.display().to_string(),
+            "the output must end in .glb or .gltf",
+        ));
     }
     timings.parse = t.elapsed().as_secs_f64();
 
@@ -106,7 +123,12 @@ pub fn bake_scene(scene_path: &Path, output: &Path, options: &JobOptions, progre
     timings.mesh = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let atlas_report = atlas::prepare(&mut mesh, scene.spec.atlas.uv, resolution, scene.spec.atlas.padding)?;
+    let atlas_report = atlas::prepare(
+        &mut mesh,
+        scene.spec.atlas.uv,
+        resolution,
+        scene.spec.atlas.padding,
+    )?;
     timings.atlas = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
@@ -167,8 +189,16 @@ pub fn bake_scene(scene_path: &Path, output: &Path, options: &JobOptions, progre
         .collect();
     let mut bake_options = options.bake.clone();
     bake_options.max_angle_deg = scene.spec.shading.max_angle_deg;
-    progress.stage("baking", inputs.iter().filter(|p| p.kind == crate::scene::PaintingKind::Base).count() as u64);
-    let baked = bake::bake(&geometry, &texels, &bvh, &inputs, &bake_options, &|name| progress.step(name));
+    progress.stage(
+        "baking",
+        inputs
+            .iter()
+            .filter(|p| p.kind == crate::scene::PaintingKind::Base)
+            .count() as u64,
+    );
+    let baked = bake::bake(&geometry, &texels, &bvh, &inputs, &bake_options, &|name| {
+        progress.step(name)
+    });
     progress.done();
     timings.bake = t.elapsed().as_secs_f64();
     if baked.stats.uncovered_texels > 0 {
@@ -189,7 +219,10 @@ pub fn bake_scene(scene_path: &Path, output: &Path, options: &JobOptions, progre
     if extension.as_deref() == Some("glb") {
         files.push((output.to_path_buf(), export::to_glb(&asset, &pngs)));
     } else {
-        let stem = output.file_stem().and_then(|s| s.to_str()).unwrap_or("paintbake");
+        let stem = output
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("paintbake");
         let dir = output.parent().unwrap_or(Path::new(""));
         for (name, bytes) in export::to_gltf_files(&asset, &pngs, stem) {
             files.push((dir.join(name), bytes));
@@ -199,13 +232,29 @@ pub fn bake_scene(scene_path: &Path, output: &Path, options: &JobOptions, progre
         let res = baked.resolution;
         for level in &baked.levels {
             let stem = format!("shade_{:.3}", level.shade);
-            files.push((dir.join(format!("{stem}.exr")), export::encode_exr(&level.texels, res, res)?));
-            files.push((dir.join(format!("{stem}.png")), export::encode_png_srgb(&level.texels, res, res)?));
+            files.push((
+                dir.join(format!("{stem}.exr")),
+                export::encode_exr(&level.texels, res, res)?,
+            ));
+            files.push((
+                dir.join(format!("{stem}.png")),
+                export::encode_png_srgb(&level.texels, res, res)?,
+            ));
         }
         let coverage = export::coverage_values(&baked);
-        files.push((dir.join("coverage.png"), export::encode_png_grey(&coverage, res, res)?));
-        let weight: Vec<glam::Vec4> = baked.weight.iter().map(|&w| glam::Vec4::new(w, w, w, 1.0)).collect();
-        files.push((dir.join("weight.exr"), export::encode_exr(&weight, res, res)?));
+        files.push((
+            dir.join("coverage.png"),
+            export::encode_png_grey(&coverage, res, res)?,
+        ));
+        let weight: Vec<glam::Vec4> = baked
+            .weight
+            .iter()
+            .map(|&w| glam::Vec4::new(w, w, w, 1.0))
+            .collect();
+        files.push((
+            dir.join("weight.exr"),
+            export::encode_exr(&weight, res, res)?,
+        ));
     }
     timings.export = t.elapsed().as_secs_f64();
     timings.total = total.elapsed().as_secs_f64();
@@ -222,7 +271,10 @@ pub fn bake_scene(scene_path: &Path, output: &Path, options: &JobOptions, progre
         warnings,
     };
     if let Some(path) = &options.report {
-        files.push((path.clone(), serde_json::to_vec_pretty(&report).expect("reports serialise")));
+        files.push((
+            path.clone(),
+            serde_json::to_vec_pretty(&report).expect("reports serialise"),
+        ));
     }
     write_all_atomic(&files)?;
     Ok(Outcome {
@@ -238,8 +290,9 @@ pub fn bake_scene(scene_path: &Path, output: &Path, options: &JobOptions, progre
 pub fn build_views(scene: &Scene, sizes: &[(u32, u32)]) -> Result<Vec<View>> {
     let mut views = Vec::new();
     for (i, (spec, &(width, height))) in scene.spec.paintings.iter().zip(sizes).enumerate() {
-        let projection = camera_projection(&spec.camera)
-            .map_err(|(field, message)| scene.painting_error(i, &format!("camera.{field}"), message))?;
+        let projection = camera_projection(&spec.camera).map_err(|(field, message)| {
+            scene.painting_error(i, &format!("camera.{field}"), message)
+        })?;
         let camera = Camera::new(
             spec.camera.eye.into(),
             spec.camera.at.into(),
@@ -266,8 +319,9 @@ pub fn views_of(scene: &Scene) -> Result<Vec<View>> {
         let mut best = (0, 0);
         for (j, shade) in spec.shades.iter().enumerate() {
             let path = scene.resolve(&shade.image);
-            let size = image::image_dimensions(&path)
-                .map_err(|e| scene.painting_error(i, &format!("shades[{j}].image"), e.to_string()))?;
+            let size = image::image_dimensions(&path).map_err(|e| {
+                scene.painting_error(i, &format!("shades[{j}].image"), e.to_string())
+            })?;
             if size.0 * size.1 > best.0 * best.1 {
                 best = size;
             }

@@ -17,7 +17,11 @@ use crate::visibility::{GBuffer, SceneBvh, View, layer_faces};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum PixelHit {
     /// A paintable surface point: position, unit shading normal, triangle.
-    Surface { position: Vec3, normal: Vec3, triangle: u32 },
+    Surface {
+        position: Vec3,
+        normal: Vec3,
+        triangle: u32,
+    },
     /// Nothing, or a face this view cannot paint (back-facing or peeled).
     Background,
 }
@@ -25,7 +29,13 @@ pub enum PixelHit {
 /// What every pixel of `view` shows, row-major.
 pub fn view_hits(bvh: &SceneBvh, geometry: &WorldGeometry, view: &View) -> Vec<PixelHit> {
     let ignore = layer_faces(bvh, geometry, view);
-    let g = GBuffer::render(bvh, &view.camera, view.width, view.height, Some(&ignore.ignore));
+    let g = GBuffer::render(
+        bvh,
+        &view.camera,
+        view.width,
+        view.height,
+        Some(&ignore.ignore),
+    );
     (0..g.triangle.len())
         .into_par_iter()
         .map(|i| {
@@ -34,7 +44,10 @@ pub fn view_hits(bvh: &SceneBvh, geometry: &WorldGeometry, view: &View) -> Vec<P
                 return PixelHit::Background;
             }
             let (x, y) = (i as u32 % g.width, i as u32 / g.width);
-            let uv = Vec2::new((x as f32 + 0.5) / g.width as f32, (y as f32 + 0.5) / g.height as f32);
+            let uv = Vec2::new(
+                (x as f32 + 0.5) / g.width as f32,
+                (y as f32 + 0.5) / g.height as f32,
+            );
             let (origin, direction) = view.camera.ray(uv);
             let position = origin + direction * g.t[i];
             PixelHit::Surface {
@@ -58,7 +71,9 @@ pub fn render_view(
     let pixels = view_hits(bvh, geometry, view)
         .par_iter()
         .map(|hit| match *hit {
-            PixelHit::Surface { position, normal, .. } => colour(position, normal).extend(1.0),
+            PixelHit::Surface {
+                position, normal, ..
+            } => colour(position, normal).extend(1.0),
             PixelHit::Background => background.extend(1.0),
         })
         .collect::<Vec<Vec4>>();
@@ -72,7 +87,11 @@ pub fn render_view(
 /// The interpolated vertex normal of triangle `tri` at point `p` on it.
 pub fn shading_normal(geometry: &WorldGeometry, tri: u32, p: Vec3) -> Vec3 {
     let [a, b, c] = geometry.triangles[tri as usize].map(|i| i as usize);
-    let (pa, pb, pc) = (geometry.positions[a], geometry.positions[b], geometry.positions[c]);
+    let (pa, pb, pc) = (
+        geometry.positions[a],
+        geometry.positions[b],
+        geometry.positions[c],
+    );
     let n = (pb - pa).cross(pc - pa);
     let area = n.length_squared();
     if area == 0.0 {

@@ -246,17 +246,23 @@ pub struct Scene {
 impl SceneFile {
     /// Parses TOML, or JSON when `path` ends in `.json`. `path` names the file in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self> {
-        let is_json = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json"));
+        let is_json = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"));
         if is_json {
             let mut de = serde_json::Deserializer::from_str(text);
             serde_path_to_error::deserialize(&mut de).map_err(|e| {
                 let field = e.path().to_string();
-                scene_error(path, painting_of(&field, text, true), &field, e.into_inner().to_string())
+                scene_error(
+                    path,
+                    painting_of(&field, text, true),
+                    &field,
+                    e.into_inner().to_string(),
+                )
             })
         } else {
-            let de = toml::Deserializer::parse(text).map_err(|e| {
-                scene_error(path, None, "", e.to_string().trim_end().to_string())
-            })?;
+            let de = toml::Deserializer::parse(text)
+                .map_err(|e| scene_error(path, None, "", e.to_string().trim_end().to_string()))?;
             serde_path_to_error::deserialize(de).map_err(|e| {
                 let field = e.path().to_string();
                 let message = e.into_inner().message().to_string();
@@ -291,7 +297,12 @@ fn painting_of(field: &str, text: &str, json: bool) -> Option<String> {
         .map(str::to_string)
 }
 
-fn scene_error(file: &Path, painting: Option<String>, field: &str, message: impl Into<String>) -> Error {
+fn scene_error(
+    file: &Path,
+    painting: Option<String>,
+    field: &str,
+    message: impl Into<String>,
+) -> Error {
     Error::Scene {
         file: file.to_path_buf(),
         painting,
@@ -323,7 +334,11 @@ impl Scene {
             if full.is_file() {
                 Ok(())
             } else {
-                Err(err(painting, field, format!("file '{}' does not exist", full.display())))
+                Err(err(
+                    painting,
+                    field,
+                    format!("file '{}' does not exist", full.display()),
+                ))
             }
         };
 
@@ -340,19 +355,34 @@ impl Scene {
             return Err(err(
                 None,
                 "atlas.padding".into(),
-                format!("{} texels is more than an eighth of the atlas", atlas.padding),
+                format!(
+                    "{} texels is more than an eighth of the atlas",
+                    atlas.padding
+                ),
             ));
         }
         let max_angle = spec.shading.max_angle_deg;
         if !(max_angle > 0.0 && max_angle <= 90.0) {
-            return Err(err(None, "shading.max_angle_deg".into(), format!("{max_angle} is outside (0, 90]")));
+            return Err(err(
+                None,
+                "shading.max_angle_deg".into(),
+                format!("{max_angle} is outside (0, 90]"),
+            ));
         }
         let shininess = spec.shading.shininess;
         if !(shininess.is_finite() && shininess >= 0.0) {
-            return Err(err(None, "shading.shininess".into(), format!("{shininess} must be a finite number >= 0")));
+            return Err(err(
+                None,
+                "shading.shininess".into(),
+                format!("{shininess} must be a finite number >= 0"),
+            ));
         }
         if !spec.paintings.iter().any(|p| p.kind == PaintingKind::Base) {
-            return Err(err(None, "painting".into(), "the scene needs at least one base painting".into()));
+            return Err(err(
+                None,
+                "painting".into(),
+                "the scene needs at least one base painting".into(),
+            ));
         }
 
         let mut names = std::collections::HashSet::new();
@@ -360,28 +390,53 @@ impl Scene {
             let at = |f: &str| format!("painting[{i}].{f}");
             let name = Some(p.name.as_str());
             if p.name.trim().is_empty() {
-                return Err(err(None, at("name"), "a painting needs a non-empty name".into()));
+                return Err(err(
+                    None,
+                    at("name"),
+                    "a painting needs a non-empty name".into(),
+                ));
             }
             if !names.insert(p.name.as_str()) {
-                return Err(err(name, at("name"), "the name is used by another painting".into()));
+                return Err(err(
+                    name,
+                    at("name"),
+                    "the name is used by another painting".into(),
+                ));
             }
-            camera_projection(&p.camera).map_err(|(f, m)| err(name, at(&format!("camera.{f}")), m))?;
+            camera_projection(&p.camera)
+                .map_err(|(f, m)| err(name, at(&format!("camera.{f}")), m))?;
             if p.shades.is_empty() {
-                return Err(err(name, at("shades"), "a painting needs at least one shade image".into()));
+                return Err(err(
+                    name,
+                    at("shades"),
+                    "a painting needs at least one shade image".into(),
+                ));
             }
             let mut seen: Vec<f32> = Vec::new();
             for (j, shade) in p.shades.iter().enumerate() {
                 let field = at(&format!("shades[{j}].value"));
                 if !(0.0..=1.0).contains(&shade.value) {
-                    return Err(err(name, field, format!("shade value {} is outside [0, 1]", shade.value)));
+                    return Err(err(
+                        name,
+                        field,
+                        format!("shade value {} is outside [0, 1]", shade.value),
+                    ));
                 }
                 if seen.contains(&shade.value) {
-                    return Err(err(name, field, format!("shade value {} is repeated", shade.value)));
+                    return Err(err(
+                        name,
+                        field,
+                        format!("shade value {} is repeated", shade.value),
+                    ));
                 }
                 seen.push(shade.value);
                 exists(at(&format!("shades[{j}].image")), name, &shade.image)?;
             }
-            for (field, file) in [("mask", &p.mask), ("bump", &p.bump), ("shininess", &p.shininess)] {
+            for (field, file) in [
+                ("mask", &p.mask),
+                ("bump", &p.bump),
+                ("shininess", &p.shininess),
+            ] {
                 if let Some(file) = file {
                     exists(at(field), name, file)?;
                 }
@@ -390,27 +445,59 @@ impl Scene {
                 PaintingKind::Base => {
                     for (field, value) in [("cutoff", p.cutoff), ("falloff", p.falloff)] {
                         if value.is_some() {
-                            return Err(err(name, at(field), "only view paintings (kind = \"view\") take this".into()));
+                            return Err(err(
+                                name,
+                                at(field),
+                                "only view paintings (kind = \"view\") take this".into(),
+                            ));
                         }
                     }
                 }
                 PaintingKind::View => {
-                    let cutoff = p.cutoff.ok_or_else(|| err(name, at("cutoff"), "view paintings need a cutoff d_m".into()))?;
+                    let cutoff = p.cutoff.ok_or_else(|| {
+                        err(
+                            name,
+                            at("cutoff"),
+                            "view paintings need a cutoff d_m".into(),
+                        )
+                    })?;
                     if !(cutoff > 0.0 && cutoff < 1.0) {
-                        return Err(err(name, at("cutoff"), format!("{cutoff} is outside (0, 1)")));
+                        return Err(err(
+                            name,
+                            at("cutoff"),
+                            format!("{cutoff} is outside (0, 1)"),
+                        ));
                     }
-                    let falloff = p.falloff.ok_or_else(|| err(name, at("falloff"), "view paintings need a falloff f".into()))?;
+                    let falloff = p.falloff.ok_or_else(|| {
+                        err(
+                            name,
+                            at("falloff"),
+                            "view paintings need a falloff f".into(),
+                        )
+                    })?;
                     if !(falloff > 1.0 && falloff.is_finite()) {
-                        return Err(err(name, at("falloff"), format!("{falloff} must be greater than 1")));
+                        return Err(err(
+                            name,
+                            at("falloff"),
+                            format!("{falloff} must be greater than 1"),
+                        ));
                     }
                 }
             }
             for (j, mip) in p.mips.iter().enumerate() {
                 if mip.level == 0 {
-                    return Err(err(name, at(&format!("mips[{j}].level")), "level 0 is the shade image itself; mips start at 1".into()));
+                    return Err(err(
+                        name,
+                        at(&format!("mips[{j}].level")),
+                        "level 0 is the shade image itself; mips start at 1".into(),
+                    ));
                 }
                 if !p.shades.iter().any(|s| s.value == mip.value) {
-                    return Err(err(name, at(&format!("mips[{j}].value")), format!("no shade image has value {}", mip.value)));
+                    return Err(err(
+                        name,
+                        at(&format!("mips[{j}].value")),
+                        format!("no shade image has value {}", mip.value),
+                    ));
                 }
                 exists(at(&format!("mips[{j}].image")), name, &mip.image)?;
             }
@@ -419,10 +506,14 @@ impl Scene {
         for (i, light) in spec.lights.iter().enumerate() {
             validate_light(light).map_err(|(f, m)| err(None, format!("light[{i}].{f}"), m))?;
         }
-        if let Some(ambient) = &spec.ambient {
-            if ambient.color.iter().any(|c| !c.is_finite() || *c < 0.0) {
-                return Err(err(None, "ambient.color".into(), "colours must be finite and >= 0".into()));
-            }
+        if let Some(ambient) = &spec.ambient
+            && ambient.color.iter().any(|c| !c.is_finite() || *c < 0.0)
+        {
+            return Err(err(
+                None,
+                "ambient.color".into(),
+                "colours must be finite and >= 0".into(),
+            ));
         }
 
         Ok(Scene {
@@ -454,7 +545,9 @@ impl Scene {
 }
 
 /// The projection of a camera spec, or the offending field and why.
-pub fn camera_projection(c: &CameraSpec) -> std::result::Result<Projection, (&'static str, String)> {
+pub fn camera_projection(
+    c: &CameraSpec,
+) -> std::result::Result<Projection, (&'static str, String)> {
     let finite = |v: &[f32; 3]| v.iter().all(|x| x.is_finite());
     for (field, v) in [("eye", &c.eye), ("at", &c.at), ("up", &c.up)] {
         if !finite(v) {
@@ -467,24 +560,44 @@ pub fn camera_projection(c: &CameraSpec) -> std::result::Result<Projection, (&'s
         return Err(("at", "eye and at are the same point".into()));
     }
     if forward.normalize().cross(up).length() <= 1e-6 {
-        return Err(("up", "up is zero or parallel to the viewing direction".into()));
+        return Err((
+            "up",
+            "up is zero or parallel to the viewing direction".into(),
+        ));
     }
     match (c.fov_y_deg, c.ortho_height) {
-        (Some(fov), None) if fov > 0.0 && fov < 180.0 => Ok(Projection::Perspective { fov_y: fov.to_radians() }),
+        (Some(fov), None) if fov > 0.0 && fov < 180.0 => Ok(Projection::Perspective {
+            fov_y: fov.to_radians(),
+        }),
         (Some(fov), None) => Err(("fov_y_deg", format!("{fov} is outside (0, 180)"))),
         (None, Some(h)) if h > 0.0 && h.is_finite() => Ok(Projection::Orthographic { height: h }),
         (None, Some(h)) => Err(("ortho_height", format!("{h} must be positive"))),
-        (Some(_), Some(_)) => Err(("ortho_height", "give fov_y_deg or ortho_height, not both".into())),
-        (None, None) => Err(("fov_y_deg", "give fov_y_deg (perspective) or ortho_height (orthographic)".into())),
+        (Some(_), Some(_)) => Err((
+            "ortho_height",
+            "give fov_y_deg or ortho_height, not both".into(),
+        )),
+        (None, None) => Err((
+            "fov_y_deg",
+            "give fov_y_deg (perspective) or ortho_height (orthographic)".into(),
+        )),
     }
 }
 
 fn validate_light(light: &LightSpec) -> std::result::Result<(), (&'static str, String)> {
-    let nonzero = |v: Option<[f32; 3]>, field: &'static str| -> std::result::Result<(), (&'static str, String)> {
+    let nonzero = |v: Option<[f32; 3]>,
+                   field: &'static str|
+     -> std::result::Result<(), (&'static str, String)> {
         match v {
-            None => Err((field, format!("a {:?} light needs a {field}", light.kind).to_lowercase())),
-            Some(v) if v.iter().any(|x| !x.is_finite()) => Err((field, "values must be finite".into())),
-            Some(v) if field == "direction" && Vec3::from(v).length() == 0.0 => Err((field, "the direction is zero".into())),
+            None => Err((
+                field,
+                format!("a {:?} light needs a {field}", light.kind).to_lowercase(),
+            )),
+            Some(v) if v.iter().any(|x| !x.is_finite()) => {
+                Err((field, "values must be finite".into()))
+            }
+            Some(v) if field == "direction" && Vec3::from(v).length() == 0.0 => {
+                Err((field, "the direction is zero".into()))
+            }
             Some(_) => Ok(()),
         }
     };
@@ -497,20 +610,28 @@ fn validate_light(light: &LightSpec) -> std::result::Result<(), (&'static str, S
             match light.cone_deg {
                 Some([inner, outer]) if 0.0 <= inner && inner <= outer && outer < 90.0 => {}
                 Some(_) => return Err(("cone_deg", "need 0 <= inner <= outer < 90".into())),
-                None => return Err(("cone_deg", "a spot light needs cone_deg = [inner, outer]".into())),
+                None => {
+                    return Err((
+                        "cone_deg",
+                        "a spot light needs cone_deg = [inner, outer]".into(),
+                    ));
+                }
             }
         }
     }
     for (field, v) in [("color", Some(light.color)), ("specular", light.specular)] {
-        if let Some(v) = v {
-            if v.iter().any(|x| !x.is_finite() || *x < 0.0) {
-                return Err((field, "colours must be finite and >= 0".into()));
-            }
+        if let Some(v) = v
+            && v.iter().any(|x| !x.is_finite() || *x < 0.0)
+        {
+            return Err((field, "colours must be finite and >= 0".into()));
         }
     }
     let [c0, c1, c2] = light.attenuation;
     if [c0, c1, c2].iter().any(|c| !c.is_finite() || *c < 0.0) || c0 + c1 + c2 <= 0.0 {
-        return Err(("attenuation", "c0, c1, c2 must be >= 0 and not all zero".into()));
+        return Err((
+            "attenuation",
+            "c0, c1, c2 must be >= 0 and not all zero".into(),
+        ));
     }
     Ok(())
 }

@@ -30,8 +30,8 @@
 //! painted by every layer that sees it, so partly hidden faces are completed by the layer
 //! behind. See docs/layers.md.
 
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::{Vec2, Vec3, Vec3A};
 use obvhs::cwbvh::CwBvh;
@@ -121,8 +121,16 @@ impl SceneBvh {
             preset.params(),
             &mut std::time::Duration::default(),
         );
-        let triangles = bvh.primitive_indices.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
-        let triangle_of = bvh.primitive_indices.iter().map(|&i| ids[i as usize]).collect();
+        let triangles = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| RtTriangle::from(&tris[i as usize]))
+            .collect();
+        let triangle_of = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| ids[i as usize])
+            .collect();
         SceneBvh {
             bvh,
             triangles,
@@ -156,12 +164,20 @@ impl SceneBvh {
 
     fn record(&self, rays: &[LoggedRay]) {
         if let Some(log) = &self.log {
-            log.lock().expect("ray log poisoned").extend_from_slice(rays);
+            log.lock()
+                .expect("ray log poisoned")
+                .extend_from_slice(rays);
         }
     }
 
     /// The nearest hit within `tmax` among triangles not ignored: (triangle, t).
-    pub fn closest_hit(&self, origin: Vec3, direction: Vec3, tmax: f32, ignore: Option<&[bool]>) -> Option<(u32, f32)> {
+    pub fn closest_hit(
+        &self,
+        origin: Vec3,
+        direction: Vec3,
+        tmax: f32,
+        ignore: Option<&[bool]>,
+    ) -> Option<(u32, f32)> {
         if self.triangles.is_empty() {
             return None;
         }
@@ -178,7 +194,13 @@ impl SceneBvh {
     }
 
     /// Whether any triangle not ignored lies on the ray before `tmax`.
-    pub fn occluded(&self, origin: Vec3, direction: Vec3, tmax: f32, ignore: Option<&[bool]>) -> bool {
+    pub fn occluded(
+        &self,
+        origin: Vec3,
+        direction: Vec3,
+        tmax: f32,
+        ignore: Option<&[bool]>,
+    ) -> bool {
         if self.triangles.is_empty() {
             return false;
         }
@@ -215,7 +237,13 @@ impl GBuffer {
     pub const MISS: u32 = u32::MAX;
 
     /// Casts one ray through every pixel centre, ignoring `ignore`d triangles.
-    pub fn render(bvh: &SceneBvh, camera: &Camera, width: u32, height: u32, ignore: Option<&[bool]>) -> Self {
+    pub fn render(
+        bvh: &SceneBvh,
+        camera: &Camera,
+        width: u32,
+        height: u32,
+        ignore: Option<&[bool]>,
+    ) -> Self {
         let rows: Vec<(Vec<u32>, Vec<f32>)> = (0..height)
             .into_par_iter()
             .map(|y| {
@@ -223,10 +251,17 @@ impl GBuffer {
                 let mut ts = Vec::with_capacity(width as usize);
                 let mut log = Vec::new();
                 for x in 0..width {
-                    let uv = Vec2::new((x as f32 + 0.5) / width as f32, (y as f32 + 0.5) / height as f32);
+                    let uv = Vec2::new(
+                        (x as f32 + 0.5) / width as f32,
+                        (y as f32 + 0.5) / height as f32,
+                    );
                     let (origin, direction) = camera.ray(uv);
                     if bvh.log.is_some() {
-                        log.push(LoggedRay { origin, direction, tmax: f32::INFINITY });
+                        log.push(LoggedRay {
+                            origin,
+                            direction,
+                            tmax: f32::INFINITY,
+                        });
                     }
                     match bvh.closest_hit(origin, direction, f32::INFINITY, ignore) {
                         Some((tri, t)) => {
@@ -250,7 +285,12 @@ impl GBuffer {
             triangle.extend(tris);
             t.extend(ts);
         }
-        GBuffer { width, height, triangle, t }
+        GBuffer {
+            width,
+            height,
+            triangle,
+            t,
+        }
     }
 }
 
@@ -293,13 +333,19 @@ enum Class {
 
 /// Which texels `view` sees geometrically (tests 1-3, no halo, no mask): the reference
 /// set that coverage is measured against ("coverage of what the views see").
-pub fn seen_texels(bvh: &SceneBvh, geometry: &WorldGeometry, texels: &TexelGeometry, view: &View) -> Vec<bool> {
+pub fn seen_texels(
+    bvh: &SceneBvh,
+    geometry: &WorldGeometry,
+    texels: &TexelGeometry,
+    view: &View,
+) -> Vec<bool> {
     let state = layer_faces(bvh, geometry, view);
     texels
         .texels
         .par_iter()
         .map_init(Vec::new, |log, t| {
-            let visible = classify(bvh, view, &state, t.triangle, t.position, log).0 == Class::Visible;
+            let visible =
+                classify(bvh, view, &state, t.triangle, t.position, log).0 == Class::Visible;
             log.clear();
             visible
         })
@@ -331,11 +377,22 @@ pub struct LayerFaces {
 
 /// Computes, for every texel, whether `view` sees it and where: `None` for texels the
 /// painting must not colour.
-pub fn sights(bvh: &SceneBvh, geometry: &WorldGeometry, texels: &TexelGeometry, view: &View) -> Vec<Option<Sight>> {
+pub fn sights(
+    bvh: &SceneBvh,
+    geometry: &WorldGeometry,
+    texels: &TexelGeometry,
+    view: &View,
+) -> Vec<Option<Sight>> {
     let state = layer_faces(bvh, geometry, view);
-    let gbuffer = view
-        .occlusion
-        .then(|| GBuffer::render(bvh, &view.camera, view.width, view.height, Some(&state.ignore)));
+    let gbuffer = view.occlusion.then(|| {
+        GBuffer::render(
+            bvh,
+            &view.camera,
+            view.width,
+            view.height,
+            Some(&state.ignore),
+        )
+    });
     texels
         .texels
         .par_chunks(4096)
@@ -344,12 +401,15 @@ pub fn sights(bvh: &SceneBvh, geometry: &WorldGeometry, texels: &TexelGeometry, 
             let out: Vec<Option<Sight>> = chunk
                 .iter()
                 .map(|texel| {
-                    let (class, uv) = classify(bvh, view, &state, texel.triangle, texel.position, &mut log);
+                    let (class, uv) =
+                        classify(bvh, view, &state, texel.triangle, texel.position, &mut log);
                     if class != Class::Visible {
                         return None;
                     }
                     let taps = match &gbuffer {
-                        Some(g) => footprint_taps(g, view, geometry, texel.triangle, texel.position, uv)?,
+                        Some(g) => {
+                            footprint_taps(g, view, geometry, texel.triangle, texel.position, uv)?
+                        }
                         None => ALL_TAPS,
                     };
                     let to_eye = view.camera.to_camera(texel.position);
@@ -453,7 +513,11 @@ fn classify(
     let tmax = distance * (1.0 - RAY_EPSILON);
     bvh.count(1);
     if bvh.log.is_some() {
-        log.push(LoggedRay { origin, direction, tmax });
+        log.push(LoggedRay {
+            origin,
+            direction,
+            tmax,
+        });
     }
     if bvh.occluded(origin, direction, tmax, Some(&state.ignore)) {
         (Class::Occluded, uv)
@@ -486,7 +550,14 @@ fn ray_to(camera: &Camera, p: Vec3) -> (Vec3, Vec3, f32) {
 /// of what the tap shows) is dropped instead, and the remaining taps are used, so an
 /// object's own rim keeps its colour without mixing in what lies behind it. Returns the
 /// mask of usable taps, or `None`.
-fn footprint_taps(g: &GBuffer, view: &View, geometry: &WorldGeometry, tri: u32, p: Vec3, uv: Vec2) -> Option<u8> {
+fn footprint_taps(
+    g: &GBuffer,
+    view: &View,
+    geometry: &WorldGeometry,
+    tri: u32,
+    p: Vec3,
+    uv: Vec2,
+) -> Option<u8> {
     let normal = geometry.face_normals[tri as usize];
     let depth = (p - view.camera.eye).dot(view.camera.forward()).max(0.0);
     let tolerance = 2.0 * view.camera.pixel_size_at(depth, g.height) + RAY_EPSILON * depth;
@@ -512,7 +583,10 @@ fn footprint_taps(g: &GBuffer, view: &View, geometry: &WorldGeometry, tri: u32, 
             continue;
         }
         if hit != tri {
-            let pixel_uv = Vec2::new((px as f32 + 0.5) / g.width as f32, (py as f32 + 0.5) / g.height as f32);
+            let pixel_uv = Vec2::new(
+                (px as f32 + 0.5) / g.width as f32,
+                (py as f32 + 0.5) / g.height as f32,
+            );
             let (origin, direction) = view.camera.ray(pixel_uv);
             let point = origin + direction * g.t[i];
             // The normal faces the camera, so positive distances are in front of the plane.

@@ -24,7 +24,8 @@ fn baked() -> &'static Baked {
     static BAKED: OnceLock<Baked> = OnceLock::new();
     BAKED.get_or_init(|| {
         let dir = support::scratch_dir("demo_bake");
-        let scene_path = write_demo(&dir, &DemoOptions::default()).expect("the demo scene is written");
+        let scene_path =
+            write_demo(&dir, &DemoOptions::default()).expect("the demo scene is written");
         let glb = dir.join("vase.glb");
         let options = JobOptions {
             exr_dir: Some(dir.join("atlases")),
@@ -35,7 +36,12 @@ fn baked() -> &'static Baked {
         let scene = Scene::load(&scene_path).unwrap();
         let views = views_of(&scene).unwrap();
         let geometry = outcome.mesh.world();
-        let accuracy = measure(&outcome.baked, &outcome.texels, &surface_colour, Some((&outcome.bvh, &geometry, &views)));
+        let accuracy = measure(
+            &outcome.baked,
+            &outcome.texels,
+            &surface_colour,
+            Some((&outcome.bvh, &geometry, &views)),
+        );
         Baked {
             dir,
             glb,
@@ -49,7 +55,10 @@ fn baked() -> &'static Baked {
 fn demo_atlases_match_the_procedural_truth() {
     let b = baked();
     let res = b.outcome.baked.resolution;
-    println!("demo at {res}² atlas, paintings {}²:", DemoOptions::default().painting_size);
+    println!(
+        "demo at {res}² atlas, paintings {}²:",
+        DemoOptions::default().painting_size
+    );
     for level in &b.accuracy.levels {
         println!(
             "  shade {:.1}: PSNR {:.2} dB, RMSE {:.5}, p99 error {:.5} over {} covered texels",
@@ -64,9 +73,18 @@ fn demo_atlases_match_the_procedural_truth() {
     );
     let lit = b.accuracy.levels.last().unwrap();
     assert_eq!(lit.shade, 1.0);
-    assert!(lit.psnr >= 45.0, "lit PSNR {:.2} dB is below 45 dB", lit.psnr);
+    assert!(
+        lit.psnr >= 45.0,
+        "lit PSNR {:.2} dB is below 45 dB",
+        lit.psnr
+    );
     for level in &b.accuracy.levels {
-        assert!(level.psnr >= 40.0, "shade {} PSNR {:.2} dB", level.shade, level.psnr);
+        assert!(
+            level.psnr >= 40.0,
+            "shade {} PSNR {:.2} dB",
+            level.shade,
+            level.psnr
+        );
     }
     assert!(
         b.accuracy.coverage_of_seen >= 0.995,
@@ -80,12 +98,18 @@ fn the_layer_one_paintings_reach_behind_the_handles() {
     let b = baked();
     let stats = &b.outcome.report.bake.paintings;
     for name in ["right_behind_handle", "left_behind_handle"] {
-        let p = stats.iter().find(|p| p.name == name).expect("layer-1 painting baked");
+        let p = stats
+            .iter()
+            .find(|p| p.name == name)
+            .expect("layer-1 painting baked");
         // The body behind a handle is a few thousand texels at 1024²; zero would mean the
         // layer peeled nothing or everything.
         assert!(p.texels > 1000, "{name} covers only {} texels", p.texels);
         let front = stats.iter().find(|p| p.name == "right").unwrap();
-        assert!(p.texels < front.texels / 2, "{name} must cover only what layer 0 hid");
+        assert!(
+            p.texels < front.texels / 2,
+            "{name} must cover only what layer 0 hid"
+        );
     }
 }
 
@@ -94,35 +118,67 @@ fn the_exported_glb_is_valid_and_reads_back_as_baked() {
     let b = baked();
     support::validate_gltf(&b.glb).assert_clean();
 
-    let (document, buffers, images) = gltf::import(&b.glb).expect("the glb reads back with the gltf crate");
+    let (document, buffers, images) =
+        gltf::import(&b.glb).expect("the glb reads back with the gltf crate");
     let material = document.materials().next().expect("one material");
-    let base = material.pbr_metallic_roughness().base_color_texture().expect("baseColorTexture");
-    let ext = material.extension_value("PAINTBAKE_painted_shading").expect("the extension is on the material");
+    let base = material
+        .pbr_metallic_roughness()
+        .base_color_texture()
+        .expect("baseColorTexture");
+    let ext = material
+        .extension_value("PAINTBAKE_painted_shading")
+        .expect("the extension is on the material");
     let levels = ext["shadeLevels"].as_array().unwrap();
     assert_eq!(levels.len(), 3);
-    let shades: Vec<f64> = levels.iter().map(|l| l["shade"].as_f64().unwrap()).collect();
+    let shades: Vec<f64> = levels
+        .iter()
+        .map(|l| l["shade"].as_f64().unwrap())
+        .collect();
     assert_eq!(shades, vec![0.0, 0.5, 1.0], "levels are sorted by shade");
-    assert_eq!(levels[2]["texture"]["index"].as_u64(), Some(base.texture().index() as u64));
-    assert!(document.extensions_used().any(|e| e == "PAINTBAKE_painted_shading"));
+    assert_eq!(
+        levels[2]["texture"]["index"].as_u64(),
+        Some(base.texture().index() as u64)
+    );
+    assert!(
+        document
+            .extensions_used()
+            .any(|e| e == "PAINTBAKE_painted_shading")
+    );
     assert_eq!(document.extensions_required().count(), 0);
 
     // Every shade level's image decodes to exactly the 8-bit encoding of the baked atlas.
     let res = b.outcome.baked.resolution;
     for (level, baked_level) in levels.iter().zip(&b.outcome.baked.levels) {
-        let texture = document.textures().nth(level["texture"]["index"].as_u64().unwrap() as usize).unwrap();
+        let texture = document
+            .textures()
+            .nth(level["texture"]["index"].as_u64().unwrap() as usize)
+            .unwrap();
         let image = &images[texture.source().index()];
         assert_eq!((image.width, image.height), (res, res));
-        let expected = image::load_from_memory(&encode_png_srgb(&baked_level.texels, res, res).unwrap())
-            .unwrap()
-            .to_rgb8();
-        assert_eq!(image.pixels, expected.into_raw(), "shade {} differs from the bake", baked_level.shade);
+        let expected =
+            image::load_from_memory(&encode_png_srgb(&baked_level.texels, res, res).unwrap())
+                .unwrap()
+                .to_rgb8();
+        assert_eq!(
+            image.pixels,
+            expected.into_raw(),
+            "shade {} differs from the bake",
+            baked_level.shade
+        );
     }
     // The geometry reads back with atlas UVs in [0,1].
     let mesh = document.meshes().next().unwrap();
     for primitive in mesh.primitives() {
         let reader = primitive.reader(|buf| Some(&buffers[buf.index()]));
-        let uvs: Vec<[f32; 2]> = reader.read_tex_coords(0).expect("TEXCOORD_0").into_f32().collect();
-        assert!(uvs.iter().all(|uv| uv.iter().all(|c| (0.0..=1.0).contains(c))));
+        let uvs: Vec<[f32; 2]> = reader
+            .read_tex_coords(0)
+            .expect("TEXCOORD_0")
+            .into_f32()
+            .collect();
+        assert!(
+            uvs.iter()
+                .all(|uv| uv.iter().all(|c| (0.0..=1.0).contains(c)))
+        );
         assert!(reader.read_normals().is_some());
     }
 }
@@ -141,17 +197,23 @@ fn the_gltf_form_is_valid_too() {
 #[test]
 fn the_report_and_exr_atlases_are_written() {
     let b = baked();
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(b.dir.join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.dir.join("report.json")).unwrap()).unwrap();
     assert!(report["bake"]["coverage"].as_f64().unwrap() > 0.9);
     assert_eq!(report["bake"]["paintings"].as_array().unwrap().len(), 12);
     assert!(report["timings"]["total"].as_f64().unwrap() > 0.0);
     assert!(report["mesh"]["triangles"].as_u64().unwrap() > 10_000);
-    let exr = image::open(b.dir.join("atlases/shade_1.000.exr")).expect("the lit EXR reads back").into_rgba32f();
+    let exr = image::open(b.dir.join("atlases/shade_1.000.exr"))
+        .expect("the lit EXR reads back")
+        .into_rgba32f();
     let res = b.outcome.baked.resolution;
     let lit = &b.outcome.baked.highest().texels;
     for (i, p) in exr.pixels().enumerate().step_by(997) {
         let expected = lit[i];
-        assert!((p[0] - expected.x).abs() < 1e-6 && (p[2] - expected.z).abs() < 1e-6, "EXR texel {i} differs");
+        assert!(
+            (p[0] - expected.x).abs() < 1e-6 && (p[2] - expected.z).abs() < 1e-6,
+            "EXR texel {i} differs"
+        );
     }
     assert_eq!(exr.width(), res);
     assert!(b.dir.join("atlases/coverage.png").is_file());

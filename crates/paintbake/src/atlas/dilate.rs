@@ -10,14 +10,22 @@ use glam::Vec4;
 
 /// Fills every texel with `filled[i] == false` that is connected to a filled texel within
 /// `max_rings` rings (all of them when `None`). Returns how many texels were filled.
-pub fn dilate(values: &mut [Vec4], filled: &mut [bool], width: usize, height: usize, max_rings: Option<usize>) -> usize {
+pub fn dilate(
+    values: &mut [Vec4],
+    filled: &mut [bool],
+    width: usize,
+    height: usize,
+    max_rings: Option<usize>,
+) -> usize {
     assert_eq!(values.len(), width * height);
     assert_eq!(filled.len(), width * height);
     let neighbours = |i: usize| {
         let (x, y) = ((i % width) as i64, (i / width) as i64);
         (-1i64..=1)
             .flat_map(move |dy| (-1i64..=1).map(move |dx| (x + dx, y + dy)))
-            .filter(move |&(nx, ny)| (nx, ny) != (x, y) && nx >= 0 && ny >= 0 && nx < width as i64 && ny < height as i64)
+            .filter(move |&(nx, ny)| {
+                (nx, ny) != (x, y) && nx >= 0 && ny >= 0 && nx < width as i64 && ny < height as i64
+            })
             .map(move |(nx, ny)| ny as usize * width + nx as usize)
     };
     // The frontier: unfilled texels next to a filled one.

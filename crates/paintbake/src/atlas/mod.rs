@@ -28,7 +28,12 @@ pub struct AtlasReport {
 
 /// Makes sure every part of `mesh` has atlas UVs, generating them with xatlas when the
 /// rule says so. Existing UVs are left bit-for-bit unchanged.
-pub fn prepare(mesh: &mut Mesh, source: UvSource, resolution: u32, padding: u32) -> Result<AtlasReport> {
+pub fn prepare(
+    mesh: &mut Mesh,
+    source: UvSource,
+    resolution: u32,
+    padding: u32,
+) -> Result<AtlasReport> {
     let use_existing = match source {
         UvSource::Existing => {
             if let Some(part) = mesh.parts.iter().find(|p| p.uvs.is_none()) {
@@ -45,7 +50,10 @@ pub fn prepare(mesh: &mut Mesh, source: UvSource, resolution: u32, padding: u32)
     if use_existing {
         for part in &mesh.parts {
             let uvs = part.uvs.as_ref().expect("checked above");
-            if let Some(uv) = uvs.iter().find(|uv| uv.min_element() < 0.0 || uv.max_element() > 1.0) {
+            if let Some(uv) = uvs
+                .iter()
+                .find(|uv| uv.min_element() < 0.0 || uv.max_element() > 1.0)
+            {
                 return Err(Error::atlas(format!(
                     "{}: TEXCOORD_0 value {uv} lies outside [0,1]; an atlas cannot repeat, so use uv = \"xatlas\"",
                     part.label
@@ -61,7 +69,12 @@ pub fn prepare(mesh: &mut Mesh, source: UvSource, resolution: u32, padding: u32)
     let world: Vec<Vec<glam::Vec3>> = mesh
         .parts
         .iter()
-        .map(|p| p.positions.iter().map(|v| p.world_from_local.transform_point3(*v)).collect())
+        .map(|p| {
+            p.positions
+                .iter()
+                .map(|v| p.world_from_local.transform_point3(*v))
+                .collect()
+        })
         .collect();
     let inputs: Vec<unwrap::UnwrapInput> = mesh
         .parts
@@ -75,7 +88,11 @@ pub fn prepare(mesh: &mut Mesh, source: UvSource, resolution: u32, padding: u32)
         .collect();
     let (outputs, stats) = unwrap::xatlas_unwrap(&inputs, resolution, padding)?;
     for (part, out) in mesh.parts.iter_mut().zip(outputs) {
-        part.positions = out.xref.iter().map(|&i| part.positions[i as usize]).collect();
+        part.positions = out
+            .xref
+            .iter()
+            .map(|&i| part.positions[i as usize])
+            .collect();
         part.normals = out.xref.iter().map(|&i| part.normals[i as usize]).collect();
         part.uvs = Some(out.uvs);
         part.indices = out.indices;

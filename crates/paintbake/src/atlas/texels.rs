@@ -44,7 +44,11 @@ const NONE: u32 = u32::MAX;
 impl TexelGeometry {
     /// Rasterises every non-degenerate triangle of `geometry` at `resolution`².
     pub fn rasterize(geometry: &WorldGeometry, resolution: u32) -> Self {
-        assert_eq!(geometry.uvs.len(), geometry.positions.len(), "atlas UVs must be assigned first");
+        assert_eq!(
+            geometry.uvs.len(),
+            geometry.positions.len(),
+            "atlas UVs must be assigned first"
+        );
         let scale = resolution as f32;
         let bands = resolution.div_ceil(BAND_ROWS) as usize;
         let mut binned: Vec<Vec<u32>> = vec![Vec::new(); bands];
@@ -110,7 +114,12 @@ struct Claim {
     distance: f32,
 }
 
-fn rasterize_band(geometry: &WorldGeometry, resolution: u32, band: u32, triangles: &[u32]) -> (Vec<Texel>, usize) {
+fn rasterize_band(
+    geometry: &WorldGeometry,
+    resolution: u32,
+    band: u32,
+    triangles: &[u32],
+) -> (Vec<Texel>, usize) {
     let y0 = band * BAND_ROWS;
     let y1 = (y0 + BAND_ROWS).min(resolution);
     let width = resolution as usize;
@@ -179,8 +188,12 @@ fn rasterize_band(geometry: &WorldGeometry, resolution: u32, band: u32, triangle
         let tri = geometry.triangles[claim.triangle as usize];
         let bary = claim.bary;
         let w = [1.0 - bary.x - bary.y, bary.x, bary.y];
-        let position = (0..3).map(|k| geometry.positions[tri[k] as usize] * w[k]).sum();
-        let normal: Vec3 = (0..3).map(|k| geometry.normals[tri[k] as usize] * w[k]).sum();
+        let position = (0..3)
+            .map(|k| geometry.positions[tri[k] as usize] * w[k])
+            .sum();
+        let normal: Vec3 = (0..3)
+            .map(|k| geometry.normals[tri[k] as usize] * w[k])
+            .sum();
         let normal = normal
             .try_normalize()
             .unwrap_or(geometry.face_normals[claim.triangle as usize]);
@@ -208,7 +221,11 @@ pub fn closest_point_barycentric(p: Vec2, a: Vec2, b: Vec2, c: Vec2) -> (Vec2, V
     ] {
         let edge = end - start;
         let len2 = edge.length_squared();
-        let s = if len2 > 0.0 { ((p - start).dot(edge) / len2).clamp(0.0, 1.0) } else { 0.0 };
+        let s = if len2 > 0.0 {
+            ((p - start).dot(edge) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let q = start + edge * s;
         let d2 = (p - q).length_squared();
         if d2 < best.0 {
@@ -254,14 +271,20 @@ mod tests {
         assert!((t.position - Vec3::new(expected, expected, 0.0)).length() < 1e-5);
         let rim = g.at(15, 20).unwrap();
         assert!(!rim.interior);
-        assert!(rim.position.x.abs() < 1e-6, "edge texels clamp onto the surface");
+        assert!(
+            rim.position.x.abs() < 1e-6,
+            "edge texels clamp onto the surface"
+        );
     }
 
     #[test]
     fn degenerate_triangles_get_no_texels() {
         let positions = vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0];
         let uvs = vec![Vec2::ZERO, Vec2::new(0.5, 0.0), Vec2::new(0.5, 0.5)];
-        let g = TexelGeometry::rasterize(&Mesh::single("line", positions, vec![0, 1, 2], Some(uvs)).world(), 32);
+        let g = TexelGeometry::rasterize(
+            &Mesh::single("line", positions, vec![0, 1, 2], Some(uvs)).world(),
+            32,
+        );
         assert!(g.texels.is_empty());
     }
 }

@@ -123,7 +123,13 @@ pub fn xatlas_unwrap(
         let normals: Vec<[f32; 3]> = input
             .normals
             .iter()
-            .map(|n| if n.is_finite() { n.to_array() } else { [0.0; 3] })
+            .map(|n| {
+                if n.is_finite() {
+                    n.to_array()
+                } else {
+                    [0.0; 3]
+                }
+            })
             .collect();
         let decl = xatlas_ffi::MeshDecl {
             vertexCount: input.positions.len() as u32,
@@ -368,10 +374,12 @@ pub fn measure_atlas(
             .enumerate()
             .map(|(t, tri)| {
                 live[t].then(|| {
-                    *root_label.entry(uf.find(tri[0] as usize)).or_insert_with(|| {
-                        charts += 1;
-                        charts - 1
-                    })
+                    *root_label
+                        .entry(uf.find(tri[0] as usize))
+                        .or_insert_with(|| {
+                            charts += 1;
+                            charts - 1
+                        })
                 })
             })
             .collect();
@@ -437,7 +445,9 @@ fn validate(inputs: &[UnwrapInput], resolution: u32, padding: u32) -> Result<()>
     for (part, input) in inputs.iter().enumerate() {
         let count = input.positions.len();
         if u32::try_from(count).is_err() {
-            return Err(Error::atlas(format!("part {part}: {count} vertices are too many")));
+            return Err(Error::atlas(format!(
+                "part {part}: {count} vertices are too many"
+            )));
         }
         if input.indices.len() % 3 != 0 {
             return Err(Error::atlas(format!(
@@ -520,7 +530,11 @@ impl Frame {
         let mut out = vec![[0.0; 3]; input.positions.len()];
         for &i in input.indices {
             let q = (input.positions[i as usize] - self.centre) * self.scale;
-            out[i as usize] = if q.is_finite() { q.to_array() } else { [0.0; 3] };
+            out[i as usize] = if q.is_finite() {
+                q.to_array()
+            } else {
+                [0.0; 3]
+            };
         }
         out
     }
@@ -534,7 +548,11 @@ impl Frame {
 /// are right either way, but the twin may carry a different normal or colour, so such
 /// corners get a vertex of their own with the right `xref`.
 fn finish_output(part: usize, input: &UnwrapInput, mut out: UnwrapOutput) -> Result<UnwrapOutput> {
-    let bad = |what: &str| Err(Error::atlas(format!("part {part}: unwrapper returned {what}")));
+    let bad = |what: &str| {
+        Err(Error::atlas(format!(
+            "part {part}: unwrapper returned {what}"
+        )))
+    };
     if out.indices.len() != input.indices.len() {
         return bad(&format!(
             "{} indices for {}",
@@ -650,11 +668,7 @@ fn silence_xatlas() {
 ///
 /// The texel coordinates of the grown atlas start at its top-left corner, so dividing them
 /// by `resolution` (not by the grown size) places the charts on the page unchanged.
-fn pack_one_page(
-    atlas: &XatlasHandle,
-    resolution: u32,
-    padding: u32,
-) -> Result<xatlas_ffi::Atlas> {
+fn pack_one_page(atlas: &XatlasHandle, resolution: u32, padding: u32) -> Result<xatlas_ffi::Atlas> {
     let base = xatlas_ffi::PackOptions {
         // Padding is only honoured in conservative mode.
         conservative: true,
@@ -739,7 +753,8 @@ fn add_mesh_error_text(status: u32) -> String {
     match status {
         xatlas_ffi::ADD_MESH_INDEX_OUT_OF_RANGE | xatlas_ffi::ADD_MESH_INVALID_INDEX_COUNT => {
             // SAFETY: StringForEnum returns a static NUL-terminated string for every value.
-            let text = unsafe { std::ffi::CStr::from_ptr(xatlas_ffi::StringForAddMeshError(status)) };
+            let text =
+                unsafe { std::ffi::CStr::from_ptr(xatlas_ffi::StringForAddMeshError(status)) };
             text.to_string_lossy().into_owned()
         }
         other => format!("error code {other}"),
@@ -931,8 +946,11 @@ mod tests {
                 let phi = TAU * s as f32 / segments as f32;
                 let phi = if s == segments { 0.0 } else { phi };
                 positions.push(
-                    Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin())
-                        * radius,
+                    Vec3::new(
+                        theta.sin() * phi.cos(),
+                        theta.cos(),
+                        theta.sin() * phi.sin(),
+                    ) * radius,
                 );
             }
         }
@@ -1002,7 +1020,10 @@ mod tests {
                 );
             }
             for (k, (&o, &i)) in out.indices.iter().zip(input.indices).enumerate() {
-                assert!((o as usize) < out.uvs.len(), "{name} part {part} corner {k}");
+                assert!(
+                    (o as usize) < out.uvs.len(),
+                    "{name} part {part} corner {k}"
+                );
                 let x = out.xref[o as usize];
                 assert!((x as usize) < input.positions.len(), "{name} part {part}");
                 assert_eq!(
@@ -1019,7 +1040,11 @@ mod tests {
         let sphere = uv_sphere(1.0, 16, 32);
         let ring = torus(1.0, 0.3, 32, 12);
         for (name, unwrap) in BOTH {
-            for parts in [vec![sphere.input()], vec![ring.input()], vec![sphere.input(), ring.input()]] {
+            for parts in [
+                vec![sphere.input()],
+                vec![ring.input()],
+                vec![sphere.input(), ring.input()],
+            ] {
                 let (outputs, stats) = unwrap(&parts, 512, 4).unwrap();
                 check_contract(name, &parts, &outputs);
                 let m = measure_atlas(&parts, &outputs, 512);
@@ -1029,7 +1054,11 @@ mod tests {
                 assert!(m.charts >= stats.charts.min(1), "{name}");
                 assert!((m.covered - stats.utilization).abs() < 1e-4, "{name}");
                 if name == "xatlas" {
-                    assert!(stats.utilization > 0.3, "xatlas utilisation {}", stats.utilization);
+                    assert!(
+                        stats.utilization > 0.3,
+                        "xatlas utilisation {}",
+                        stats.utilization
+                    );
                 }
                 if let Some(gap) = m.min_gap {
                     assert!(gap >= 4, "{name}: charts only {gap} texels apart");
@@ -1136,7 +1165,8 @@ mod tests {
         // A triangle with a repeated index, a collinear one, one with three distinct
         // vertices at one position, and a repeated copy of a real triangle.
         let p0 = part.positions[0];
-        part.positions.extend([p0, p0, p0 + Vec3::X * 0.1, p0 + Vec3::X * 0.2]);
+        part.positions
+            .extend([p0, p0, p0 + Vec3::X * 0.1, p0 + Vec3::X * 0.2]);
         part.normals.extend([Vec3::Y; 4]);
         part.indices.extend([0, 0, 1]);
         part.indices.extend([n + 2, n + 4, n + 5]);
@@ -1206,7 +1236,10 @@ mod tests {
                 assert!(err.to_string().contains(needle), "{name}: {err}");
             }
             let err = unwrap(&[good.input()], 8, 2).unwrap_err();
-            assert!(err.to_string().contains("atlas.resolution"), "{name}: {err}");
+            assert!(
+                err.to_string().contains("atlas.resolution"),
+                "{name}: {err}"
+            );
             let err = unwrap(&[good.input()], 64, 17).unwrap_err();
             assert!(err.to_string().contains("atlas.padding"), "{name}: {err}");
         }

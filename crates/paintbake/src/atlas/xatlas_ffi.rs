@@ -228,7 +228,8 @@ impl Default for PackOptions {
 }
 
 /// `xatlas::ProgressFunc`: `void (*)(ProgressCategory::Enum, int, void *)`.
-pub type ProgressFunc = Option<unsafe extern "C" fn(category: u32, progress: c_int, user: *mut c_void)>;
+pub type ProgressFunc =
+    Option<unsafe extern "C" fn(category: u32, progress: c_int, user: *mut c_void)>;
 
 /// `xatlas::ParameterizeFunc`.
 pub type ParameterizeFunc = Option<
@@ -248,23 +249,41 @@ pub type PrintFunc = Option<unsafe extern "C" fn(format: *const c_char, ...) -> 
 unsafe extern "C" {
     /// `Atlas *xatlas::Create()`.
     #[cfg_attr(not(target_env = "msvc"), link_name = "_ZN6xatlas6CreateEv")]
-    #[cfg_attr(target_env = "msvc", link_name = "\u{1}?Create@xatlas@@YAPEAUAtlas@1@XZ")]
+    #[cfg_attr(
+        target_env = "msvc",
+        link_name = "\u{1}?Create@xatlas@@YAPEAUAtlas@1@XZ"
+    )]
     pub fn Create() -> *mut Atlas;
 
     /// `void xatlas::Destroy(Atlas *)`.
     #[cfg_attr(not(target_env = "msvc"), link_name = "_ZN6xatlas7DestroyEPNS_5AtlasE")]
-    #[cfg_attr(target_env = "msvc", link_name = "\u{1}?Destroy@xatlas@@YAXPEAUAtlas@1@@Z")]
+    #[cfg_attr(
+        target_env = "msvc",
+        link_name = "\u{1}?Destroy@xatlas@@YAXPEAUAtlas@1@@Z"
+    )]
     pub fn Destroy(atlas: *mut Atlas);
 
     /// `AddMeshError::Enum xatlas::AddMesh(Atlas *, const MeshDecl &)`; the C++ reference
     /// is passed as a pointer in the ABI.
-    #[cfg_attr(not(target_env = "msvc"), link_name = "_ZN6xatlas7AddMeshEPNS_5AtlasERKNS_8MeshDeclE")]
-    #[cfg_attr(target_env = "msvc", link_name = "\u{1}?AddMesh@xatlas@@YA?AW4Enum@AddMeshError@1@PEAUAtlas@1@AEBUMeshDecl@1@@Z")]
+    #[cfg_attr(
+        not(target_env = "msvc"),
+        link_name = "_ZN6xatlas7AddMeshEPNS_5AtlasERKNS_8MeshDeclE"
+    )]
+    #[cfg_attr(
+        target_env = "msvc",
+        link_name = "\u{1}?AddMesh@xatlas@@YA?AW4Enum@AddMeshError@1@PEAUAtlas@1@AEBUMeshDecl@1@@Z"
+    )]
     pub fn AddMesh(atlas: *mut Atlas, decl: *const MeshDecl) -> u32;
 
     /// `void xatlas::ComputeCharts(Atlas *, ChartOptions, ProgressFunc, void *)`.
-    #[cfg_attr(not(target_env = "msvc"), link_name = "_ZN6xatlas13ComputeChartsEPNS_5AtlasENS_12ChartOptionsEPFvNS_16ProgressCategory4EnumEiPvES5_")]
-    #[cfg_attr(target_env = "msvc", link_name = "\u{1}?ComputeCharts@xatlas@@YAXPEAUAtlas@1@UChartOptions@1@P6AXW4Enum@ProgressCategory@1@HPEAX@Z3@Z")]
+    #[cfg_attr(
+        not(target_env = "msvc"),
+        link_name = "_ZN6xatlas13ComputeChartsEPNS_5AtlasENS_12ChartOptionsEPFvNS_16ProgressCategory4EnumEiPvES5_"
+    )]
+    #[cfg_attr(
+        target_env = "msvc",
+        link_name = "\u{1}?ComputeCharts@xatlas@@YAXPEAUAtlas@1@UChartOptions@1@P6AXW4Enum@ProgressCategory@1@HPEAX@Z3@Z"
+    )]
     pub fn ComputeCharts(
         atlas: *mut Atlas,
         options: ChartOptions,
@@ -273,8 +292,14 @@ unsafe extern "C" {
     );
 
     /// `void xatlas::ParameterizeCharts(Atlas *, ParameterizeFunc, ProgressFunc, void *)`.
-    #[cfg_attr(not(target_env = "msvc"), link_name = "_ZN6xatlas18ParameterizeChartsEPNS_5AtlasEPFvPKfPfjPKjjbEPFvNS_16ProgressCategory4EnumEiPvESB_")]
-    #[cfg_attr(target_env = "msvc", link_name = "\u{1}?ParameterizeCharts@xatlas@@YAXPEAUAtlas@1@P6AXPEBMPEAMIPEBII_N@ZP6AXW4Enum@ProgressCategory@1@HPEAX@Z7@Z")]
+    #[cfg_attr(
+        not(target_env = "msvc"),
+        link_name = "_ZN6xatlas18ParameterizeChartsEPNS_5AtlasEPFvPKfPfjPKjjbEPFvNS_16ProgressCategory4EnumEiPvESB_"
+    )]
+    #[cfg_attr(
+        target_env = "msvc",
+        link_name = "\u{1}?ParameterizeCharts@xatlas@@YAXPEAUAtlas@1@P6AXPEBMPEAMIPEBII_N@ZP6AXW4Enum@ProgressCategory@1@HPEAX@Z7@Z"
+    )]
     pub fn ParameterizeCharts(
         atlas: *mut Atlas,
         func: ParameterizeFunc,
@@ -284,8 +309,14 @@ unsafe extern "C" {
 
     /// `void xatlas::PackCharts(Atlas *, PackOptions, ProgressFunc, void *)`. It restores
     /// the parameterisation before packing, so it may be called again with other options.
-    #[cfg_attr(not(target_env = "msvc"), link_name = "_ZN6xatlas10PackChartsEPNS_5AtlasENS_11PackOptionsEPFvNS_16ProgressCategory4EnumEiPvES5_")]
-    #[cfg_attr(target_env = "msvc", link_name = "\u{1}?PackCharts@xatlas@@YAXPEAUAtlas@1@UPackOptions@1@P6AXW4Enum@ProgressCategory@1@HPEAX@Z3@Z")]
+    #[cfg_attr(
+        not(target_env = "msvc"),
+        link_name = "_ZN6xatlas10PackChartsEPNS_5AtlasENS_11PackOptionsEPFvNS_16ProgressCategory4EnumEiPvES5_"
+    )]
+    #[cfg_attr(
+        target_env = "msvc",
+        link_name = "\u{1}?PackCharts@xatlas@@YAXPEAUAtlas@1@UPackOptions@1@P6AXW4Enum@ProgressCategory@1@HPEAX@Z3@Z"
+    )]
     pub fn PackCharts(
         atlas: *mut Atlas,
         options: PackOptions,
@@ -295,8 +326,14 @@ unsafe extern "C" {
 
     /// `void xatlas::Generate(Atlas *, ChartOptions, ParameterizeFunc, PackOptions,
     /// ProgressFunc, void *)`: `ComputeCharts`, `ParameterizeCharts` and `PackCharts`.
-    #[cfg_attr(not(target_env = "msvc"), link_name = "_ZN6xatlas8GenerateEPNS_5AtlasENS_12ChartOptionsEPFvPKfPfjPKjjbENS_11PackOptionsEPFvNS_16ProgressCategory4EnumEiPvESD_")]
-    #[cfg_attr(target_env = "msvc", link_name = "\u{1}?Generate@xatlas@@YAXPEAUAtlas@1@UChartOptions@1@P6AXPEBMPEAMIPEBII_N@ZUPackOptions@1@P6AXW4Enum@ProgressCategory@1@HPEAX@Z9@Z")]
+    #[cfg_attr(
+        not(target_env = "msvc"),
+        link_name = "_ZN6xatlas8GenerateEPNS_5AtlasENS_12ChartOptionsEPFvPKfPfjPKjjbENS_11PackOptionsEPFvNS_16ProgressCategory4EnumEiPvESD_"
+    )]
+    #[cfg_attr(
+        target_env = "msvc",
+        link_name = "\u{1}?Generate@xatlas@@YAXPEAUAtlas@1@UChartOptions@1@P6AXPEBMPEAMIPEBII_N@ZUPackOptions@1@P6AXW4Enum@ProgressCategory@1@HPEAX@Z9@Z"
+    )]
     pub fn Generate(
         atlas: *mut Atlas,
         chart_options: ChartOptions,
@@ -308,12 +345,21 @@ unsafe extern "C" {
 
     /// `void xatlas::SetPrint(PrintFunc, bool verbose)`: a null function silences xatlas.
     #[cfg_attr(not(target_env = "msvc"), link_name = "_ZN6xatlas8SetPrintEPFiPKczEb")]
-    #[cfg_attr(target_env = "msvc", link_name = "\u{1}?SetPrint@xatlas@@YAXP6AHPEBDZZ_N@Z")]
+    #[cfg_attr(
+        target_env = "msvc",
+        link_name = "\u{1}?SetPrint@xatlas@@YAXP6AHPEBDZZ_N@Z"
+    )]
     pub fn SetPrint(print: PrintFunc, verbose: bool);
 
     /// `const char *xatlas::StringForEnum(AddMeshError::Enum)`: a static string.
-    #[cfg_attr(not(target_env = "msvc"), link_name = "_ZN6xatlas13StringForEnumENS_12AddMeshError4EnumE")]
-    #[cfg_attr(target_env = "msvc", link_name = "\u{1}?StringForEnum@xatlas@@YAPEBDW4Enum@AddMeshError@1@@Z")]
+    #[cfg_attr(
+        not(target_env = "msvc"),
+        link_name = "_ZN6xatlas13StringForEnumENS_12AddMeshError4EnumE"
+    )]
+    #[cfg_attr(
+        target_env = "msvc",
+        link_name = "\u{1}?StringForEnum@xatlas@@YAPEBDW4Enum@AddMeshError@1@@Z"
+    )]
     pub fn StringForAddMeshError(error: u32) -> *const c_char;
 }
 
@@ -368,7 +414,10 @@ mod tests {
         assert_eq!(offset_of!(MeshDecl, indexFormat), 68);
         assert_eq!(offset_of!(MeshDecl, faceIgnoreData), 72);
 
-        assert_eq!((size_of::<ChartOptions>(), align_of::<ChartOptions>()), (40, 4));
+        assert_eq!(
+            (size_of::<ChartOptions>(), align_of::<ChartOptions>()),
+            (40, 4)
+        );
         assert_eq!(offset_of!(ChartOptions, maxChartArea), 0);
         assert_eq!(offset_of!(ChartOptions, maxBoundaryLength), 4);
         assert_eq!(offset_of!(ChartOptions, proxyFitMetricWeight), 8);
@@ -380,7 +429,10 @@ mod tests {
         assert_eq!(offset_of!(ChartOptions, growFaceCount), 32);
         assert_eq!(offset_of!(ChartOptions, maxIterations), 36);
 
-        assert_eq!((size_of::<PackOptions>(), align_of::<PackOptions>()), (24, 4));
+        assert_eq!(
+            (size_of::<PackOptions>(), align_of::<PackOptions>()),
+            (24, 4)
+        );
         assert_eq!(offset_of!(PackOptions, attempts), 0);
         assert_eq!(offset_of!(PackOptions, texelsPerUnit), 4);
         assert_eq!(offset_of!(PackOptions, resolution), 8);
@@ -396,8 +448,14 @@ mod tests {
     fn links_and_answers() {
         let s = |e| unsafe { std::ffi::CStr::from_ptr(StringForAddMeshError(e)) };
         assert_eq!(s(ADD_MESH_SUCCESS).to_str().unwrap(), "Success");
-        assert_eq!(s(ADD_MESH_INDEX_OUT_OF_RANGE).to_str().unwrap(), "Index out of range");
-        assert_eq!(s(ADD_MESH_INVALID_INDEX_COUNT).to_str().unwrap(), "Invalid index count");
+        assert_eq!(
+            s(ADD_MESH_INDEX_OUT_OF_RANGE).to_str().unwrap(),
+            "Index out of range"
+        );
+        assert_eq!(
+            s(ADD_MESH_INVALID_INDEX_COUNT).to_str().unwrap(),
+            "Invalid index count"
+        );
         unsafe {
             let atlas = Create();
             assert!(!atlas.is_null());

@@ -84,9 +84,16 @@ pub fn from_bytes(
         roots.push(loader.visit(node, Mat4::IDENTITY, 0)?);
     }
     let Loader {
-        nodes, parts, mut stats, ..
+        nodes,
+        parts,
+        mut stats,
+        ..
     } = loader;
-    let mesh = Mesh { nodes, roots, parts };
+    let mesh = Mesh {
+        nodes,
+        roots,
+        parts,
+    };
     if mesh.triangle_count() == 0 {
         return Err(mesh_error(path, "the scene has no triangles"));
     }
@@ -118,7 +125,10 @@ impl Loader<'_> {
         }
         let local = Mat4::from_cols_array_2d(&node.transform().matrix());
         if !local.is_finite() {
-            return Err(mesh_error(self.path, format!("node {} has a non-finite transform", node.index())));
+            return Err(mesh_error(
+                self.path,
+                format!("node {} has a non-finite transform", node.index()),
+            ));
         }
         let world = parent_world * local;
         let slot = self.nodes.len();
@@ -158,7 +168,10 @@ impl Loader<'_> {
         label: String,
     ) -> Result<Option<MeshPart>> {
         let mode = primitive.mode();
-        if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+        if !matches!(
+            mode,
+            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+        ) {
             self.stats.skipped_primitives += 1;
             return Ok(None);
         }
@@ -190,7 +203,9 @@ impl Loader<'_> {
             None => (0..vertex_count as u32).collect(),
         };
         if let Some(bad) = raw_indices.iter().find(|&&i| i as usize >= vertex_count) {
-            return Err(error(format!("index {bad} is out of range for {vertex_count} vertices")));
+            return Err(error(format!(
+                "index {bad} is out of range for {vertex_count} vertices"
+            )));
         }
         let indices = triangle_list(mode, &raw_indices);
 
@@ -254,7 +269,10 @@ impl Loader<'_> {
     /// so that reading it can never index out of bounds.
     fn check_accessor(&self, accessor: &gltf::Accessor, label: &str) -> Result<()> {
         let error = |message: String| {
-            mesh_error(self.path, format!("{label}: accessor {}: {message}", accessor.index()))
+            mesh_error(
+                self.path,
+                format!("{label}: accessor {}: {message}", accessor.index()),
+            )
         };
         if accessor.sparse().is_some() {
             return Err(error("sparse accessors are not supported".into()));
@@ -331,15 +349,15 @@ fn percent_decode(uri: &str) -> String {
     let mut out = Vec::with_capacity(bytes.len());
     let mut i = 0;
     while i < bytes.len() {
-        if bytes[i] == b'%' && i + 2 < bytes.len() {
-            if let Some(v) = std::str::from_utf8(&bytes[i + 1..i + 3])
+        if bytes[i] == b'%'
+            && i + 2 < bytes.len()
+            && let Some(v) = std::str::from_utf8(&bytes[i + 1..i + 3])
                 .ok()
                 .and_then(|hex| u8::from_str_radix(hex, 16).ok())
-            {
-                out.push(v);
-                i += 3;
-                continue;
-            }
+        {
+            out.push(v);
+            i += 3;
+            continue;
         }
         out.push(bytes[i]);
         i += 1;

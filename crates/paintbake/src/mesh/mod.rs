@@ -82,7 +82,12 @@ pub struct WorldGeometry {
 
 impl Mesh {
     /// A mesh of one part under one identity root node.
-    pub fn single(label: &str, positions: Vec<Vec3>, indices: Vec<u32>, uvs: Option<Vec<Vec2>>) -> Self {
+    pub fn single(
+        label: &str,
+        positions: Vec<Vec3>,
+        indices: Vec<u32>,
+        uvs: Option<Vec<Vec2>>,
+    ) -> Self {
         let normals = vertex_normals(&positions, &indices);
         Mesh {
             nodes: vec![Node {
@@ -125,7 +130,11 @@ impl Mesh {
         MeshStats {
             triangles: world.triangles.len(),
             vertices: world.positions.len(),
-            degenerate_triangles: world.face_normals.iter().filter(|n| *n == &Vec3::ZERO).count(),
+            degenerate_triangles: world
+                .face_normals
+                .iter()
+                .filter(|n| *n == &Vec3::ZERO)
+                .count(),
             unreferenced_vertices: referenced.iter().filter(|r| !**r).count(),
             ..Default::default()
         }
@@ -148,12 +157,18 @@ impl Mesh {
             let normal_matrix = Mat3::from_mat4(m).inverse().transpose();
             // A mirroring transform flips the winding; glTF says to flip the front face too.
             let mirrored = Mat3::from_mat4(m).determinant() < 0.0;
-            geometry.positions.extend(part.positions.iter().map(|p| m.transform_point3(*p)));
             geometry
-                .normals
-                .extend(part.normals.iter().map(|n| (normal_matrix * *n).normalize_or_zero()));
+                .positions
+                .extend(part.positions.iter().map(|p| m.transform_point3(*p)));
+            geometry.normals.extend(
+                part.normals
+                    .iter()
+                    .map(|n| (normal_matrix * *n).normalize_or_zero()),
+            );
             if with_uvs {
-                geometry.uvs.extend(part.uvs.as_ref().expect("checked by has_uvs"));
+                geometry
+                    .uvs
+                    .extend(part.uvs.as_ref().expect("checked by has_uvs"));
             }
             for tri in part.indices.chunks_exact(3) {
                 let t = if mirrored {

@@ -1,0 +1,166 @@
+//! The `uv` rule: a mesh's own TEXCOORD_0 is baked into unchanged; a mesh without UVs
+//! gets an xatlas atlas; `uv = "existing"` on a mesh without UVs is an error.
+
+mod support;
+
+use std::f32::consts::{PI, TAU};
+
+use glam::{Vec2, Vec3};
+use paintbake::demo::{DemoOptions, DemoView, write_painted_scene};
+use paintbake::mesh::Mesh;
+use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
+use paintbake::scene::UvSource;
+
+/// A latitude-longitude sphere whose UVs fill [0.05, 0.95]² (a seam column duplicated).
+fn uv_sphere() -> Mesh {
+    let (rows, cols) = (24u32, 48u32);
+    let mut positions = Vec::new();
+    let mut uvs = Vec::new();
+    for r in 0..=rows {
+        let v = r as f32 / rows as f32;
+        let polar = v * PI;
+        for c in 0..=cols {
+            let u = c as f32 / cols as f32;
+            let azimuth = u * TAU;
+            positions.push(
+                Vec3::new(
+                    polar.sin() * azimuth.cos(),
+                    polar.cos(),
+                    -polar.sin() * azimuth.sin(),
+                ) * 0.5,
+            );
+            uvs.push(Vec2::new(0.05 + 0.9 * u, 0.05 + 0.9 * v));
+        }
+    }
+    let mut indices = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            let i = |rr: u32, cc: u32| rr * (cols + 1) + cc;
+            indices.extend([
+                i(r, c),
+                i(r + 1, c),
+                i(r + 1, c + 1),
+                i(r, c),
+                i(r + 1, c + 1),
+                i(r, c + 1),
+            ]);
+        }
+    }
+    Mesh::single("sphere", positions, indices, Some(uvs))
+}
+
+fn six_views() -> Vec<DemoView> {
+    let d = 2.5;
+    [
+        ("px", Vec3::X, Vec3::Y),
+        ("nx", -Vec3::X, Vec3::Y),
+        ("pz", Vec3::Z, Vec3::Y),
+        ("nz", -Vec3::Z, Vec3::Y),
+        ("py", Vec3::Y, Vec3::Z),
+        ("ny", -Vec3::Y, Vec3::Z),
+    ]
+    .into_iter()
+    .map(|(name, dir, up)| DemoView {
+        name,
+        eye: dir * d,
+        at: Vec3::ZERO,
+        up,
+        layer: 0,
+    })
+    .collect()
+}
+
+#[test]
+fn existing_uvs_are_baked_into_unchanged() {
+    let dir = support::scratch_dir("existing_uvs");
+    let mesh = uv_sphere();
+    let options = DemoOptions {
+        painting_size: 256,
+        resolution: 256,
+        ..Default::default()
+    };
+    let scene =
+        write_painted_scene(&dir, &mesh, &six_views(), &options, UvSource::Existing).unwrap();
+    let out = dir.join("sphere.glb");
+    let outcome = bake_scene(&scene, &out, &JobOptions::default(), &Quiet).expect("bakes");
+    assert_eq!(outcome.report.atlas.source, "existing");
+    support::validate_gltf(&out).assert_clean();
+
+    let (document, buffers, _) = gltf::import(&out).unwrap();
+    let primitive = document
+        .meshes()
+        .next()
+        .unwrap()
+        .primitives()
+        .next()
+        .unwrap();
+    let reader = primitive.reader(|b| Some(&buffers[b.index()]));
+    let uvs: Vec<[f32; 2]> = reader.read_tex_coords(0).unwrap().into_f32().collect();
+    let expected: Vec<[f32; 2]> = mesh.parts[0]
+        .uvs
+        .as_ref()
+        .unwrap()
+        .iter()
+        .map(|v| v.to_array())
+        .collect();
+    assert_eq!(uvs, expected, "TEXCOORD_0 must be written back bit for bit");
+    let indices: Vec<u32> = reader.read_indices().unwrap().into_u32().collect();
+    assert_eq!(indices, mesh.parts[0].indices);
+    // The sphere is fully visible from six axis views: nearly everything is covered.
+    assert!(
+        outcome.report.bake.coverage > 0.99,
+        "coverage {}",
+        outcome.report.bake.coverage
+    );
+
+    // "auto" picks the existing UVs too.
+    let auto = std::fs::read_to_string(&scene)
+        .unwrap()
+        .replace("uv = \"existing\"", "uv = \"auto\"");
+    std::fs::write(&scene, auto).unwrap();
+    let outcome = bake_scene(
+        &scene,
+        &dir.join("auto.glb"),
+        &JobOptions::default(),
+        &Quiet,
+    )
+    .unwrap();
+    assert_eq!(outcome.report.atlas.source, "existing");
+}
+
+#[test]
+fn meshes_without_uvs_get_xatlas_and_existing_is_refused() {
+    let dir = support::scratch_dir("no_uvs");
+    let mut mesh = uv_sphere();
+    mesh.parts[0].uvs = None;
+    let options = DemoOptions {
+        painting_size: 128,
+        resolution: 128,
+        ..Default::default()
+    };
+    let scene = write_painted_scene(&dir, &mesh, &six_views(), &options, UvSource::Auto).unwrap();
+    let outcome = bake_scene(
+        &scene,
+        &dir.join("auto.glb"),
+        &JobOptions::default(),
+        &Quiet,
+    )
+    .unwrap();
+    assert_eq!(outcome.report.atlas.source, "xatlas");
+    assert!(outcome.report.atlas.charts > 0);
+
+    let existing = std::fs::read_to_string(&scene)
+        .unwrap()
+        .replace("uv = \"auto\"", "uv = \"existing\"");
+    std::fs::write(&scene, existing).unwrap();
+    let error = bake_scene(
+        &scene,
+        &dir.join("existing.glb"),
+        &JobOptions::default(),
+        &Quiet,
+    )
+    .err()
+    .expect("existing UVs are required");
+    assert!(error.to_string().contains("no TEXCOORD_0"), "{error}");
+    assert!(!dir.join("existing.glb").exists());
+}
