@@ -146,6 +146,7 @@ pub fn bake_scene(
 
     let sizes: Vec<(u32, u32)> = images.iter().map(PaintingImages::size).collect();
     let views = build_views(&scene, &sizes)?;
+    // Parsed and validated, but not baked by this version: say so rather than ignore it.
     for spec in &scene.spec.paintings {
         if spec.kind == crate::scene::PaintingKind::View {
             warnings.push(format!(
@@ -153,6 +154,23 @@ pub fn bake_scene(
                 spec.name
             ));
         }
+        for (field, present) in [
+            ("bump", spec.bump.is_some()),
+            ("shininess", spec.shininess.is_some()),
+            ("mips", !spec.mips.is_empty()),
+        ] {
+            if present {
+                warnings.push(format!(
+                    "painting '{}': {field} images are not baked yet; they were ignored",
+                    spec.name
+                ));
+            }
+        }
+    }
+    if !scene.spec.lights.is_empty() || scene.spec.ambient.is_some() {
+        warnings.push(
+            "lights are not exported yet (KHR_lights_punctual comes with the renderer)".into(),
+        );
     }
 
     let geometry = mesh.world();

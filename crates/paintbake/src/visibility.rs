@@ -608,3 +608,126 @@ fn footprint_taps(
 /// The least bilinear weight the usable taps of a footprint must carry (see
 /// [`footprint_taps`]); below it the texel lies too far beyond its surface's pixels.
 pub const MIN_TAP_WEIGHT: f32 = 0.25;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Projection;
+    use crate::mesh::Mesh;
+    use glam::Vec2;
+
+    /// Two facing-forward unit quads, `gap` apart along z, with UVs side by side.
+    fn two_walls(gap: f32) -> (WorldGeometry, TexelGeometry) {
+        let mut positions = Vec::new();
+        let mut uvs = Vec::new();
+        let mut indices = Vec::new();
+        for (wall, z) in [(0u32, 0.0f32), (1, -gap)] {
+            let base = positions.len() as u32;
+            for (x, y) in [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)] {
+                positions.push(Vec3::new(x, y, z));
+                uvs.push(Vec2::new(
+                    0.05 + wall as f32 * 0.5 + (x + 0.5) * 0.4,
+                    0.3 + (0.5 - y) * 0.4,
+                ));
+            }
+            indices.extend([base, base + 1, base + 2, base, base + 2, base + 3]);
+        }
+        let geometry = Mesh::single("walls", positions, indices, Some(uvs)).world();
+        let texels = TexelGeometry::rasterize(&geometry, 128);
+        (geometry, texels)
+    }
+
+    fn view_from(direction: Vec3) -> View {
+        let camera = Camera::new(
+            direction * 3.0,
+            Vec3::ZERO,
+            Vec3::Y,
+            Projection::Perspective { fov_y: 0.6 },
+            1.0,
+        )
+        .unwrap();
+        View {
+            camera,
+            width: 256,
+            height: 256,
+            layer: 0,
+            occlusion: true,
+        }
+    }
+
+    /// Counts (front wall texels seen, back wall texels seen, interior texels per wall).
+    fn seen_per_wall(gap: f32, direction: Vec3) -> (usize, usize, usize) {
+        let (geometry, texels) = two_walls(gap);
+        let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
+        let seen = sights(&bvh, &geometry, &texels, &view_from(direction));
+        let mut counts = (0, 0, 0);
+        for (t, s) in texels.texels.iter().zip(&seen) {
+            if !t.interior {
+                continue;
+            }
+            // Triangles 0 and 1 are the front wall.
+            if t.triangle < 2 {
+                counts.2 += 1;
+                counts.0 += s.is_some() as usize;
+            } else {
+                counts.1 += s.is_some() as usize;
+            }
+        }
+        counts
+    }
+
+    #[test]
+    fn a_thin_wall_hides_what_is_behind_it_without_acne() {
+        // One millimetre at three metres: 3e-4 of the distance, three times RAY_EPSILON.
+        for direction in [Vec3::Z, Vec3::new(0.5, 0.2, 1.0).normalize()] {
+            let (front, back, total) = seen_per_wall(1e-3, direction);
+            assert_eq!(
+                back, 0,
+                "texels behind the wall leaked through from {direction}"
+            );
+            // Only the rim (halo against the background) may be dropped.
+            assert!(
+                front as f32 >= 0.93 * total as f32,
+                "acne: {front} of {total} seen from {direction}"
+            );
+        }
+    }
+
+    #[test]
+    fn grazing_views_see_the_whole_wall_without_acne() {
+        // 80 degrees from the normal: the wall is a thin sliver in the image. (The wall
+        // behind, 0.2 m back, peeks out beside it at this angle, so it is not checked.)
+        let direction = Vec3::new(80f32.to_radians().sin(), 0.0, 80f32.to_radians().cos());
+        let (front, _, total) = seen_per_wall(0.2, direction);
+        assert!(
+            front as f32 >= 0.8 * total as f32,
+            "grazing acne: {front} of {total}"
+        );
+    }
+
+    #[test]
+    fn layer_one_peels_the_front_wall() {
+        let (geometry, texels) = two_walls(0.2);
+        let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
+        let mut view = view_from(Vec3::Z);
+        view.layer = 1;
+        let seen = sights(&bvh, &geometry, &texels, &view);
+        let (mut front, mut back, mut back_total) = (0, 0, 0);
+        for (t, s) in texels.texels.iter().zip(&seen) {
+            if t.interior && t.triangle < 2 {
+                front += s.is_some() as usize;
+            } else if t.interior {
+                back_total += 1;
+                back += s.is_some() as usize;
+            }
+        }
+        assert_eq!(
+            front, 0,
+            "the exposed front wall is not painted again on layer 1"
+        );
+        assert!(
+            back as f32 >= 0.9 * back_total as f32,
+            "layer 1 sees {back} of {back_total} behind"
+        );
+    }
+}
