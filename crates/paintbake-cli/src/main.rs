@@ -68,6 +68,50 @@ enum Command {
         #[arg(long, value_name = "PNG")]
         difference: Option<PathBuf>,
     },
+    /// Render a baked .glb with the CPU reference renderer (the runtime shader's twin).
+    ///
+    /// Lights come from the file unless --light is given (then only those); with none at
+    /// all, one white directional key light. The camera is --eye/--at, a painting's camera
+    /// (--camera NAME), or a framing camera turned by --orbit degrees.
+    Render {
+        input: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Image size, WxH.
+        #[arg(long, default_value = "800x600", value_parser = parse_size)]
+        size: (u32, u32),
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+        eye: Option<glam::Vec3>,
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+        at: Option<glam::Vec3>,
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true, default_value = "0,1,0")]
+        up: glam::Vec3,
+        /// Vertical field of view, degrees.
+        #[arg(long, default_value_t = 30.0)]
+        fov: f32,
+        /// Look through the painting camera of this name (stored in the .glb).
+        #[arg(long)]
+        camera: Option<String>,
+        /// Turn the framing camera this many degrees around the vertical axis.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        orbit: f32,
+        /// point:X,Y,Z[:R,G,B] | directional:X,Y,Z[:R,G,B] (the way it travels) |
+        /// spot:X,Y,Z[:R,G,B] (aimed at the object, cone 20/30 degrees). Repeatable.
+        #[arg(long, value_parser = parse_light, allow_hyphen_values = true)]
+        light: Vec<paintbake::shading::Light>,
+        /// I_a; defaults to the file's ambient.
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+        ambient: Option<glam::Vec3>,
+        /// Samples per pixel (rounded up to a square).
+        #[arg(long, default_value_t = 4)]
+        spp: u32,
+        /// Background colour (linear RGB).
+        #[arg(long, value_parser = parse_vec3, default_value = "0.05,0.05,0.05")]
+        background: glam::Vec3,
+        /// Also write the shade value s as a grey image (the paper's intensity values).
+        #[arg(long, value_name = "PNG")]
+        shade_image: Option<PathBuf>,
+    },
     /// Time bakes at several atlas resolutions against the raw cost of their rays.
     ///
     /// Without SCENE the demo scene is written to a temporary folder and its atlases are
@@ -188,6 +232,40 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 ExitCode::from(1)
             })
         }
+        Command::Render {
+            input,
+            output,
+            size,
+            eye,
+            at,
+            up,
+            fov,
+            camera,
+            orbit,
+            light,
+            ambient,
+            spp,
+            background,
+            shade_image,
+        } => {
+            render(RenderArgs {
+                input,
+                output,
+                size,
+                eye,
+                at,
+                up,
+                fov,
+                camera,
+                orbit,
+                lights: light,
+                ambient,
+                spp,
+                background,
+                shade_image,
+            })?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bench {
             scene,
             resolutions,
@@ -264,4 +342,185 @@ fn bake_and_print(scene: &Path, output: &Path, options: &JobOptions) -> anyhow::
         r.timings.total
     );
     Ok(())
+}
+
+struct RenderArgs {
+    input: PathBuf,
+    output: PathBuf,
+    size: (u32, u32),
+    eye: Option<glam::Vec3>,
+    at: Option<glam::Vec3>,
+    up: glam::Vec3,
+    fov: f32,
+    camera: Option<String>,
+    orbit: f32,
+    lights: Vec<paintbake::shading::Light>,
+    ambient: Option<glam::Vec3>,
+    spp: u32,
+    background: glam::Vec3,
+    shade_image: Option<PathBuf>,
+}
+
+fn render(args: RenderArgs) -> anyhow::Result<()> {
+    use paintbake::camera::{Camera, Projection};
+    use paintbake::render::{RenderSettings, framing_camera, render_asset};
+    let asset = paintbake::asset::BakedAsset::load(&args.input)?;
+    let (width, height) = args.size;
+    let aspect = width as f32 / height as f32;
+    let camera = match (&args.camera, args.eye, args.at) {
+        (Some(name), _, _) => {
+            let c = asset
+                .cameras
+                .iter()
+                .find(|c| &c.name == name)
+                .with_context(|| {
+                    format!(
+                        "{}: no painting camera named '{name}'",
+                        args.input.display()
+                    )
+                })?;
+            let projection = match (c.fov_y_deg, c.ortho_height) {
+                (_, Some(h)) => Projection::Orthographic { height: h },
+                (fov, None) => Projection::Perspective {
+                    fov_y: fov.unwrap_or(args.fov).to_radians(),
+                },
+            };
+            Camera::new(c.eye.into(), c.at.into(), c.up.into(), projection, aspect)
+        }
+        (None, Some(eye), Some(at)) => Camera::new(
+            eye,
+            at,
+            args.up,
+            Projection::Perspective {
+                fov_y: args.fov.to_radians(),
+            },
+            aspect,
+        ),
+        (None, None, None) => Some(framing_camera(
+            &asset.geometry,
+            aspect,
+            args.fov,
+            args.orbit,
+        )),
+        _ => anyhow::bail!("--eye and --at go together"),
+    }
+    .context("the camera cannot be built (eye == at, up parallel to the view, or a bad --fov)")?;
+    let mut lighting = asset.lighting.clone();
+    if !args.lights.is_empty() {
+        lighting.lights = args.lights.clone();
+    }
+    let centre = camera.at;
+    for light in &mut lighting.lights {
+        if matches!(light.kind, paintbake::shading::LightKind::Spot { .. })
+            && light.direction == glam::Vec3::ZERO
+        {
+            light.direction = (centre - light.position).normalize_or(-glam::Vec3::Y);
+        }
+    }
+    if lighting.lights.is_empty() {
+        lighting
+            .lights
+            .push(parse_light("directional:-0.4,-0.8,-0.45").expect("valid default"));
+    }
+    if let Some(ambient) = args.ambient {
+        lighting.ambient = ambient;
+    }
+    let geometry = &asset.geometry;
+    let bvh = paintbake::visibility::SceneBvh::build(geometry, Default::default());
+    let settings = RenderSettings {
+        width,
+        height,
+        camera,
+        lighting,
+        spp: args.spp,
+        background: args.background,
+    };
+    let frame = render_asset(&asset, &bvh, &settings);
+    let encode = |image: &paintbake::imaging::LinearImage| {
+        paintbake::export::encode_png_srgb(&image.pixels, width, height)
+    };
+    paintbake::io::write_atomic(&args.output, &encode(&frame.colour)?)?;
+    if let Some(path) = &args.shade_image {
+        paintbake::io::write_atomic(path, &encode(&frame.shade)?)?;
+    }
+    eprintln!(
+        "rendered {} -> {} ({width}x{height}, {} spp)",
+        args.input.display(),
+        args.output.display(),
+        args.spp
+    );
+    Ok(())
+}
+
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .ok_or("expected WxH, e.g. 800x600")?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("bad width '{w}'"))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("bad height '{h}'"))?;
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        return Err("width and height must be within 1..=16384".into());
+    }
+    Ok((w, h))
+}
+
+fn parse_vec3(text: &str) -> Result<glam::Vec3, String> {
+    let values: Vec<f32> = text
+        .split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f32>()
+                .map_err(|_| format!("'{v}' is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    match values[..] {
+        [x, y, z] if values.iter().all(|v| v.is_finite()) => Ok(glam::Vec3::new(x, y, z)),
+        _ => Err(format!("expected three finite numbers X,Y,Z, got '{text}'")),
+    }
+}
+
+/// `kind:X,Y,Z[:R,G,B]` as in SPEC "Commands".
+fn parse_light(text: &str) -> Result<paintbake::shading::Light, String> {
+    use paintbake::shading::{Light, LightKind};
+    let mut parts = text.split(':');
+    let kind = parts.next().unwrap_or_default();
+    let xyz = parse_vec3(parts.next().ok_or("expected kind:X,Y,Z[:R,G,B]")?)?;
+    let colour = parts
+        .next()
+        .map(parse_vec3)
+        .transpose()?
+        .unwrap_or(glam::Vec3::ONE);
+    if parts.next().is_some() {
+        return Err("expected kind:X,Y,Z[:R,G,B]".into());
+    }
+    let (kind, position, direction) = match kind {
+        "point" => (LightKind::Point, xyz, glam::Vec3::ZERO),
+        "spot" => (
+            LightKind::Spot {
+                cos_inner: 20f32.to_radians().cos(),
+                cos_outer: 30f32.to_radians().cos(),
+            },
+            xyz,
+            glam::Vec3::ZERO,
+        ),
+        "directional" => (
+            LightKind::Directional,
+            glam::Vec3::ZERO,
+            xyz.try_normalize()
+                .ok_or("a directional light needs a non-zero direction")?,
+        ),
+        other => {
+            return Err(format!(
+                "unknown light kind '{other}' (point, directional, spot)"
+            ));
+        }
+    };
+    Ok(Light {
+        kind,
+        position,
+        direction,
+        diffuse: colour,
+        specular: colour,
+        attenuation: [1.0, 0.0, 0.0],
+    })
 }

@@ -15,16 +15,55 @@ use crate::error::{Error, Result};
 use crate::imaging::linear_to_srgb8;
 use crate::mesh::Mesh;
 use crate::scene::BlendMode;
+use crate::shading::{Light, LightKind};
 
 /// The extension's name, as registered in `extensionsUsed`.
 pub const EXTENSION: &str = "PAINTBAKE_painted_shading";
 
 /// What goes into the exported file besides the mesh and atlases.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct ExportSettings {
     pub blend: BlendMode,
     /// The default specular exponent (`shininessFactor`).
     pub shininess: f32,
+    /// Scene lights, written as KHR_lights_punctual with paintbake's exact parameters
+    /// (I_d, I_s, attenuation) in the light's `extras`.
+    pub lights: Vec<Light>,
+    /// I_a, written in the asset's `extras.paintbake.ambient`.
+    pub ambient: Vec3,
+    /// The painting cameras by name, in `extras.paintbake.cameras`, so `paintbake render
+    /// --camera NAME` can look through them.
+    pub cameras: Vec<NamedCamera>,
+}
+
+/// A painting camera recorded in the exported file.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NamedCamera {
+    pub name: String,
+    pub eye: [f32; 3],
+    pub at: [f32; 3],
+    pub up: [f32; 3],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fov_y_deg: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ortho_height: Option<f32>,
+}
+
+/// The `extras.paintbake` object of an exported asset.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AssetExtras {
+    #[serde(default)]
+    pub ambient: [f32; 3],
+    #[serde(default)]
+    pub cameras: Vec<NamedCamera>,
+}
+
+/// The `extras.paintbake` object of an exported light.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LightExtras {
+    pub diffuse: [f32; 3],
+    pub specular: [f32; 3],
+    pub attenuation: [f32; 3],
 }
 
 /// A glTF document with its binary payload, before choosing .glb or .gltf packaging.
@@ -147,11 +186,33 @@ pub fn build(
     let textures: Vec<Value> = (0..pngs.len())
         .map(|i| json!({ "sampler": 0, "source": i }))
         .collect();
-    let json = json!({
-        "asset": { "version": "2.0", "generator": concat!("paintbake ", env!("CARGO_PKG_VERSION")) },
-        "extensionsUsed": [EXTENSION],
+    let mut nodes = nodes;
+    let mut roots = mesh.roots.clone();
+    let mut extensions_used = vec![EXTENSION];
+    let mut root_extensions = serde_json::Map::new();
+    if !settings.lights.is_empty() {
+        extensions_used.push("KHR_lights_punctual");
+        let mut lights = Vec::new();
+        for (i, light) in settings.lights.iter().enumerate() {
+            lights.push(khr_light(light));
+            roots.push(nodes.len());
+            nodes.push(light_node(light, i));
+        }
+        root_extensions.insert("KHR_lights_punctual".into(), json!({ "lights": lights }));
+    }
+    let extras = AssetExtras {
+        ambient: settings.ambient.to_array(),
+        cameras: settings.cameras.clone(),
+    };
+    let mut json = json!({
+        "asset": {
+            "version": "2.0",
+            "generator": concat!("paintbake ", env!("CARGO_PKG_VERSION")),
+            "extras": { "paintbake": extras }
+        },
+        "extensionsUsed": extensions_used,
         "scene": 0,
-        "scenes": [{ "nodes": mesh.roots }],
+        "scenes": [{ "nodes": roots }],
         "nodes": nodes,
         "meshes": meshes,
         "materials": [material],
@@ -161,6 +222,9 @@ pub fn build(
         "accessors": writer.accessors,
         "bufferViews": writer.views,
     });
+    if !root_extensions.is_empty() {
+        json["extensions"] = Value::Object(root_extensions);
+    }
     Ok((
         GltfAsset {
             json,
@@ -393,4 +457,59 @@ impl BufferWriter {
         }));
         self.accessors.len() - 1
     }
+}
+
+/// A KHR_lights_punctual light: colour normalised to [0,1] with the scale as intensity,
+/// and paintbake's exact terms in `extras` (KHR's physical falloff differs from c0..c2).
+fn khr_light(light: &Light) -> Value {
+    let scale = light.diffuse.max_element();
+    let color = if scale > 0.0 {
+        light.diffuse / scale
+    } else {
+        Vec3::ONE
+    };
+    let extras = LightExtras {
+        diffuse: light.diffuse.to_array(),
+        specular: light.specular.to_array(),
+        attenuation: light.attenuation,
+    };
+    let mut value = json!({
+        "color": color.to_array(),
+        "intensity": scale,
+        "extras": { "paintbake": extras }
+    });
+    match light.kind {
+        LightKind::Point => value["type"] = json!("point"),
+        LightKind::Directional => value["type"] = json!("directional"),
+        LightKind::Spot {
+            cos_inner,
+            cos_outer,
+        } => {
+            value["type"] = json!("spot");
+            let outer = cos_outer
+                .clamp(-1.0, 1.0)
+                .acos()
+                .min(std::f32::consts::FRAC_PI_2);
+            let inner = cos_inner.clamp(-1.0, 1.0).acos().min(outer * 0.999);
+            value["spot"] = json!({ "innerConeAngle": inner, "outerConeAngle": outer });
+        }
+    }
+    value
+}
+
+/// The node that places light `index`: KHR lights shine down their node's -Z.
+fn light_node(light: &Light, index: usize) -> Value {
+    let rotation = glam::Quat::from_rotation_arc(-Vec3::Z, light.direction.normalize_or(-Vec3::Z));
+    let mut node = json!({
+        "name": format!("light {index}"),
+        "extensions": { "KHR_lights_punctual": { "light": index } }
+    });
+    if light.kind != LightKind::Directional {
+        node["translation"] = json!(light.position.to_array());
+    }
+    if rotation.abs_diff_eq(glam::Quat::IDENTITY, 1e-7) {
+        return node;
+    }
+    node["rotation"] = json!(rotation.normalize().to_array());
+    node
 }

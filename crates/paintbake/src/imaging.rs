@@ -233,3 +233,53 @@ mod tests {
         assert_eq!(img.sample_bilinear(Vec2::new(-1.0, 3.0)), Vec4::ZERO);
     }
 }
+
+/// A full mip chain, level 0 first, each level half the size (rounded down, at least 1)
+/// of the one above by 2x2 box filtering, as GPUs generate them for the same texture.
+#[derive(Clone, Debug)]
+pub struct MipChain {
+    pub levels: Vec<LinearImage>,
+}
+
+impl MipChain {
+    pub fn new(base: LinearImage) -> Self {
+        let mut levels = vec![base];
+        loop {
+            let top = levels.last().expect("at least the base level");
+            if top.width == 1 && top.height == 1 {
+                break;
+            }
+            let (w, h) = ((top.width / 2).max(1), (top.height / 2).max(1));
+            let mut next = LinearImage::filled(w, h, Vec4::ZERO);
+            for y in 0..h {
+                for x in 0..w {
+                    let (x0, y0) = ((2 * x).min(top.width - 1), (2 * y).min(top.height - 1));
+                    let (x1, y1) = (
+                        (2 * x + 1).min(top.width - 1),
+                        (2 * y + 1).min(top.height - 1),
+                    );
+                    next.pixels[(y * w + x) as usize] =
+                        (top.get(x0, y0) + top.get(x1, y0) + top.get(x0, y1) + top.get(x1, y1))
+                            * 0.25;
+                }
+            }
+            levels.push(next);
+        }
+        MipChain { levels }
+    }
+
+    /// Trilinear sample at level of detail `lod` (0 = base; clamped to the chain).
+    pub fn sample(&self, uv: Vec2, lod: f32) -> Vec4 {
+        let max = (self.levels.len() - 1) as f32;
+        let lod = lod.clamp(0.0, max);
+        let lower = lod.floor() as usize;
+        let upper = (lower + 1).min(self.levels.len() - 1);
+        let f = lod - lower as f32;
+        let a = self.levels[lower].sample_bilinear(uv);
+        if f == 0.0 || upper == lower {
+            a
+        } else {
+            a.lerp(self.levels[upper].sample_bilinear(uv), f)
+        }
+    }
+}

@@ -12,6 +12,7 @@
 //! together with file IO at the edges. [`demo`] builds the built-in scene in code.
 
 pub mod accuracy;
+pub mod asset;
 pub mod atlas;
 pub mod bake;
 pub mod bench;
@@ -27,6 +28,7 @@ pub mod painting;
 pub mod pipeline;
 pub mod render;
 pub mod scene;
+pub mod shading;
 pub mod visibility;
 
 pub use error::{Error, Result};

@@ -231,6 +231,30 @@ pub fn bake_scene(
     let settings = ExportSettings {
         blend: scene.spec.shading.blend,
         shininess: scene.spec.shading.shininess,
+        lights: scene
+            .spec
+            .lights
+            .iter()
+            .map(crate::shading::Light::from_spec)
+            .collect(),
+        ambient: scene
+            .spec
+            .ambient
+            .as_ref()
+            .map_or(glam::Vec3::ZERO, |a| a.color.into()),
+        cameras: scene
+            .spec
+            .paintings
+            .iter()
+            .map(|p| crate::export::NamedCamera {
+                name: p.name.clone(),
+                eye: p.camera.eye,
+                at: p.camera.at,
+                up: p.camera.up,
+                fov_y_deg: p.camera.fov_y_deg,
+                ortho_height: p.camera.ortho_height,
+            })
+            .collect(),
     };
     let (asset, pngs) = export::build(&mesh, &baked, &settings)?;
     let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();

@@ -104,3 +104,177 @@ pub fn shading_normal(geometry: &WorldGeometry, tri: u32, p: Vec3) -> Vec3 {
         .try_normalize()
         .unwrap_or(geometry.face_normals[tri as usize])
 }
+
+/// How to render a baked asset.
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub camera: crate::camera::Camera,
+    pub lighting: crate::shading::Lighting,
+    /// Samples per pixel, on a stratified grid (rounded up to a square number).
+    pub spp: u32,
+    pub background: Vec3,
+}
+
+/// A rendered frame: colour over the background, and the shade value s as grey (the
+/// paper's "intensity values"); alpha is the fraction of the pixel the object covers.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub colour: LinearImage,
+    pub shade: LinearImage,
+}
+
+/// Renders a baked asset exactly as the runtime shader does (shaders/, SPEC "Lighting"):
+/// primary visibility by obvhs ray casts (front faces only), atlases sampled trilinearly
+/// at the level of detail of the pixel's footprint in the atlas (ray differentials), the
+/// lighting of [`crate::shading::shade_value`] and the bracketing lerp of
+/// [`crate::shading::blend_levels`].
+pub fn render_asset(
+    asset: &crate::asset::BakedAsset,
+    bvh: &SceneBvh,
+    settings: &RenderSettings,
+) -> Frame {
+    use crate::shading::{blend_levels, shade_value};
+    let geometry = &asset.geometry;
+    let shades = asset.shades();
+    let grid = (settings.spp.max(1) as f32).sqrt().ceil() as u32;
+    let (w, h) = (settings.width, settings.height);
+    let atlas_size = asset.levels[0].atlas.levels[0].width as f32;
+    let pixels: Vec<(Vec4, Vec4)> = (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = ((i % w) as f32, (i / w) as f32);
+            let mut colour = Vec3::ZERO;
+            let mut shade = 0.0;
+            let mut hits = 0u32;
+            let mut samples = Vec::with_capacity(shades.len());
+            for sy in 0..grid {
+                for sx in 0..grid {
+                    let offset = Vec2::new(
+                        (sx as f32 + 0.5) / grid as f32,
+                        (sy as f32 + 0.5) / grid as f32,
+                    );
+                    let uv = Vec2::new((x + offset.x) / w as f32, (y + offset.y) / h as f32);
+                    let (origin, direction) = settings.camera.ray(uv);
+                    let Some((tri, t)) = bvh.closest_front_hit(origin, direction, f32::INFINITY)
+                    else {
+                        continue;
+                    };
+                    let p = origin + direction * t;
+                    let n = shading_normal(geometry, tri, p);
+                    let (atlas_uv, lod) =
+                        atlas_lookup(geometry, tri, p, &settings.camera, uv, w, h, atlas_size);
+                    samples.clear();
+                    samples.extend(
+                        asset
+                            .levels
+                            .iter()
+                            .map(|l| l.atlas.sample(atlas_uv, lod).truncate()),
+                    );
+                    let s = shade_value(
+                        &settings.lighting,
+                        p,
+                        n,
+                        settings.camera.eye,
+                        asset.shininess_factor,
+                    );
+                    colour += blend_levels(&shades, &samples, s, asset.blend);
+                    shade += (s.x + s.y + s.z) / 3.0;
+                    hits += 1;
+                }
+            }
+            let n = (grid * grid) as f32;
+            let alpha = hits as f32 / n;
+            let over = colour / n + settings.background * (1.0 - alpha);
+            let grey = (shade / n).clamp(0.0, 1.0);
+            (over.extend(alpha), Vec4::new(grey, grey, grey, alpha))
+        })
+        .collect();
+    let (colour, shade): (Vec<Vec4>, Vec<Vec4>) = pixels.into_iter().unzip();
+    Frame {
+        colour: LinearImage {
+            width: w,
+            height: h,
+            pixels: colour,
+        },
+        shade: LinearImage {
+            width: w,
+            height: h,
+            pixels: shade,
+        },
+    }
+}
+
+/// The atlas UV at point `p` of triangle `tri`, and the mip level of detail for the
+/// footprint of one pixel (ray differentials onto the triangle's plane).
+#[allow(clippy::too_many_arguments)]
+fn atlas_lookup(
+    geometry: &WorldGeometry,
+    tri: u32,
+    p: Vec3,
+    camera: &crate::camera::Camera,
+    image_uv: Vec2,
+    width: u32,
+    height: u32,
+    atlas_size: f32,
+) -> (Vec2, f32) {
+    let [a, b, c] = geometry.triangles[tri as usize].map(|i| i as usize);
+    let (pa, pb, pc) = (
+        geometry.positions[a],
+        geometry.positions[b],
+        geometry.positions[c],
+    );
+    let (ua, ub, uc) = (geometry.uvs[a], geometry.uvs[b], geometry.uvs[c]);
+    let normal = (pb - pa).cross(pc - pa);
+    let area = normal.length_squared();
+    let uv_at = |q: Vec3| {
+        let wb = (q - pa).cross(pc - pa).dot(normal) / area;
+        let wc = (pb - pa).cross(q - pa).dot(normal) / area;
+        ua * (1.0 - wb - wc) + ub * wb + uc * wc
+    };
+    let uv = uv_at(p);
+    let on_plane = |pixel_uv: Vec2| {
+        let (o, d) = camera.ray(pixel_uv);
+        let denom = d.dot(normal);
+        (denom.abs() > 1e-12).then(|| o + d * ((pa - o).dot(normal) / denom))
+    };
+    let dx = on_plane(image_uv + Vec2::new(1.0 / width as f32, 0.0)).map(|q| uv_at(q) - uv);
+    let dy = on_plane(image_uv + Vec2::new(0.0, 1.0 / height as f32)).map(|q| uv_at(q) - uv);
+    let footprint = match (dx, dy) {
+        (Some(dx), Some(dy)) => dx.length().max(dy.length()) * atlas_size,
+        _ => 1.0,
+    };
+    (uv, footprint.max(1e-6).log2().max(0.0))
+}
+
+/// A camera that frames the whole geometry from +Z, turned `orbit_deg` around the
+/// vertical axis through the bounding box's centre (for `paintbake render --orbit`).
+pub fn framing_camera(
+    geometry: &WorldGeometry,
+    aspect: f32,
+    fov_y_deg: f32,
+    orbit_deg: f32,
+) -> crate::camera::Camera {
+    let (min, max) = geometry.positions.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let centre = (min + max) * 0.5;
+    let radius = ((max - min).length() * 0.5).max(1e-3);
+    let half = (fov_y_deg.to_radians() * 0.5)
+        .min((fov_y_deg.to_radians() * 0.5).atan2(1.0 / aspect.max(1e-3)));
+    let distance = radius / half.sin() * 1.05;
+    let (sin, cos) = orbit_deg.to_radians().sin_cos();
+    let eye = centre + Vec3::new(sin, 0.0, cos) * distance;
+    crate::camera::Camera::new(
+        eye,
+        centre,
+        Vec3::Y,
+        crate::camera::Projection::Perspective {
+            fov_y: fov_y_deg.to_radians(),
+        },
+        aspect,
+    )
+    .expect("a framing camera is valid")
+}

@@ -175,6 +175,9 @@ pub struct LightSpec {
     pub direction: Option<[f32; 3]>,
     #[serde(default = "default_white")]
     pub color: [f32; 3],
+    /// Scales `color` and `specular` (not in SPEC's example; docs/conventions.md).
+    #[serde(default = "default_one")]
+    pub intensity: f32,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub specular: Option<[f32; 3]>,
     #[serde(default = "default_attenuation")]
@@ -226,6 +229,9 @@ fn default_white() -> [f32; 3] {
 }
 fn default_attenuation() -> [f32; 3] {
     [1.0, 0.0, 0.0]
+}
+fn default_one() -> f32 {
+    1.0
 }
 fn default_true() -> bool {
     true
@@ -625,6 +631,9 @@ fn validate_light(light: &LightSpec) -> std::result::Result<(), (&'static str, S
         {
             return Err((field, "colours must be finite and >= 0".into()));
         }
+    }
+    if !(light.intensity.is_finite() && light.intensity >= 0.0) {
+        return Err(("intensity", "must be a finite number >= 0".into()));
     }
     let [c0, c1, c2] = light.attenuation;
     if [c0, c1, c2].iter().any(|c| !c.is_finite() || *c < 0.0) || c0 + c1 + c2 <= 0.0 {

@@ -193,6 +193,32 @@ impl SceneBvh {
         found.then(|| (self.triangle_of[hit.primitive_id as usize], hit.t))
     }
 
+    /// The nearest front-facing hit within `tmax` (glTF's single-sided default: a viewer
+    /// never sees the inside of a face).
+    pub fn closest_front_hit(
+        &self,
+        origin: Vec3,
+        direction: Vec3,
+        tmax: f32,
+    ) -> Option<(u32, f32)> {
+        if self.triangles.is_empty() {
+            return None;
+        }
+        self.count(1);
+        let ray = Ray::new(origin.into(), direction.into(), 0.0, tmax);
+        let mut hit = RayHit::none();
+        let found = self.bvh.ray_traverse(ray, &mut hit, |ray, id| {
+            let triangle = &self.triangles[id];
+            // RtTriangle's `ng` is the negated normal: front faces have ng·d > 0.
+            if triangle.ng.dot(ray.direction) <= 0.0 {
+                f32::INFINITY
+            } else {
+                triangle.intersect(ray)
+            }
+        });
+        found.then(|| (self.triangle_of[hit.primitive_id as usize], hit.t))
+    }
+
     /// Whether any triangle not ignored lies on the ray before `tmax`.
     pub fn occluded(
         &self,

@@ -3,71 +3,17 @@
 
 mod support;
 
-use std::f32::consts::{PI, TAU};
-
-use glam::{Vec2, Vec3};
 use paintbake::demo::{DemoOptions, DemoView, write_painted_scene};
 use paintbake::mesh::Mesh;
 use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
 use paintbake::scene::UvSource;
 
-/// A latitude-longitude sphere whose UVs fill [0.05, 0.95]² (a seam column duplicated).
 fn uv_sphere() -> Mesh {
-    let (rows, cols) = (24u32, 48u32);
-    let mut positions = Vec::new();
-    let mut uvs = Vec::new();
-    for r in 0..=rows {
-        let v = r as f32 / rows as f32;
-        let polar = v * PI;
-        for c in 0..=cols {
-            let u = c as f32 / cols as f32;
-            let azimuth = u * TAU;
-            positions.push(
-                Vec3::new(
-                    polar.sin() * azimuth.cos(),
-                    polar.cos(),
-                    -polar.sin() * azimuth.sin(),
-                ) * 0.5,
-            );
-            uvs.push(Vec2::new(0.05 + 0.9 * u, 0.05 + 0.9 * v));
-        }
-    }
-    let mut indices = Vec::new();
-    for r in 0..rows {
-        for c in 0..cols {
-            let i = |rr: u32, cc: u32| rr * (cols + 1) + cc;
-            indices.extend([
-                i(r, c),
-                i(r + 1, c),
-                i(r + 1, c + 1),
-                i(r, c),
-                i(r + 1, c + 1),
-                i(r, c + 1),
-            ]);
-        }
-    }
-    Mesh::single("sphere", positions, indices, Some(uvs))
+    paintbake::demo::uv_sphere(24, 0.5)
 }
 
 fn six_views() -> Vec<DemoView> {
-    let d = 2.5;
-    [
-        ("px", Vec3::X, Vec3::Y),
-        ("nx", -Vec3::X, Vec3::Y),
-        ("pz", Vec3::Z, Vec3::Y),
-        ("nz", -Vec3::Z, Vec3::Y),
-        ("py", Vec3::Y, Vec3::Z),
-        ("ny", -Vec3::Y, Vec3::Z),
-    ]
-    .into_iter()
-    .map(|(name, dir, up)| DemoView {
-        name,
-        eye: dir * d,
-        at: Vec3::ZERO,
-        up,
-        layer: 0,
-    })
-    .collect()
+    paintbake::demo::axis_views(2.5)
 }
 
 #[test]

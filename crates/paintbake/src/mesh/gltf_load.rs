@@ -20,12 +20,7 @@ const MAX_NODE_DEPTH: usize = 256;
 /// Loads a .glb or .gltf file from disk.
 pub fn load(path: &Path) -> Result<(Mesh, MeshStats)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let base = path.parent().unwrap_or(Path::new("."));
-    from_bytes(&bytes, path, &mut |uri| {
-        let relative = checked_relative_uri(uri).map_err(|message| mesh_error(path, message))?;
-        let full = base.join(relative);
-        std::fs::read(&full).map_err(|e| Error::io(full, e))
-    })
+    from_bytes(&bytes, path, &mut file_reader(path))
 }
 
 /// Parses glTF bytes; `path` is only used in messages, and `read_uri` resolves external
@@ -37,34 +32,7 @@ pub fn from_bytes(
 ) -> Result<(Mesh, MeshStats)> {
     let gltf = gltf::Gltf::from_slice(bytes)
         .map_err(|e| mesh_error(path, format!("not a valid glTF file: {e}")))?;
-    let mut blob = gltf.blob.clone();
-    let mut buffers = Vec::new();
-    for buffer in gltf.buffers() {
-        let data = match buffer.source() {
-            gltf::buffer::Source::Bin => blob
-                .take()
-                .ok_or_else(|| mesh_error(path, "buffer refers to a missing GLB BIN chunk"))?,
-            gltf::buffer::Source::Uri(uri) => {
-                if let Some(rest) = uri.strip_prefix("data:") {
-                    decode_data_uri(rest).map_err(|m| mesh_error(path, m))?
-                } else {
-                    read_uri(uri)?
-                }
-            }
-        };
-        if data.len() < buffer.length() {
-            return Err(mesh_error(
-                path,
-                format!(
-                    "buffer {} declares {} bytes but holds {}",
-                    buffer.index(),
-                    buffer.length(),
-                    data.len()
-                ),
-            ));
-        }
-        buffers.push(data);
-    }
+    let buffers = load_buffers(&gltf, path, read_uri)?;
 
     let scene = gltf
         .default_scene()
@@ -103,6 +71,54 @@ pub fn from_bytes(
     stats.degenerate_triangles = counted.degenerate_triangles;
     stats.unreferenced_vertices = counted.unreferenced_vertices;
     Ok((mesh, stats))
+}
+
+/// Loads every buffer of a parsed glTF: the GLB BIN chunk, base64 data URIs, or files
+/// through `read_uri`; each must hold at least its declared length.
+pub fn load_buffers(
+    gltf: &gltf::Gltf,
+    path: &Path,
+    read_uri: &mut dyn FnMut(&str) -> Result<Vec<u8>>,
+) -> Result<Vec<Vec<u8>>> {
+    let mut blob = gltf.blob.clone();
+    let mut buffers = Vec::new();
+    for buffer in gltf.buffers() {
+        let data = match buffer.source() {
+            gltf::buffer::Source::Bin => blob
+                .take()
+                .ok_or_else(|| mesh_error(path, "buffer refers to a missing GLB BIN chunk"))?,
+            gltf::buffer::Source::Uri(uri) => {
+                if let Some(rest) = uri.strip_prefix("data:") {
+                    decode_data_uri(rest).map_err(|m| mesh_error(path, m))?
+                } else {
+                    read_uri(uri)?
+                }
+            }
+        };
+        if data.len() < buffer.length() {
+            return Err(mesh_error(
+                path,
+                format!(
+                    "buffer {} declares {} bytes but holds {}",
+                    buffer.index(),
+                    buffer.length(),
+                    data.len()
+                ),
+            ));
+        }
+        buffers.push(data);
+    }
+    Ok(buffers)
+}
+
+/// A reader for external URIs relative to `path`'s folder that refuses to leave it.
+pub fn file_reader(path: &Path) -> impl FnMut(&str) -> Result<Vec<u8>> + '_ {
+    let base = path.parent().unwrap_or(Path::new("."));
+    move |uri: &str| {
+        let relative = checked_relative_uri(uri).map_err(|message| mesh_error(path, message))?;
+        let full = base.join(relative);
+        std::fs::read(&full).map_err(|e| Error::io(full, e))
+    }
 }
 
 struct Loader<'a> {

@@ -1,0 +1,192 @@
+//! Reading a baked asset back: the .glb (or .gltf) that `paintbake bake` writes.
+//!
+//! The CPU reference renderer works from the file, never from in-memory bake state, so
+//! it sees exactly what a glTF viewer sees: the geometry with node transforms, the
+//! `PAINTBAKE_painted_shading` extension's shade levels, blend mode and shininess, the
+//! KHR_lights_punctual lights and the painting cameras in `asset.extras.paintbake`.
+
+use std::path::Path;
+
+use glam::Vec3;
+use serde_json::Value;
+
+use crate::error::{Error, Result};
+use crate::export::{AssetExtras, EXTENSION, LightExtras, NamedCamera};
+use crate::imaging::{Encoding, LinearImage, MipChain};
+use crate::mesh::gltf_load::{file_reader, from_bytes, load_buffers};
+use crate::mesh::{Mesh, WorldGeometry};
+use crate::scene::BlendMode;
+use crate::shading::{Light, LightKind, Lighting};
+
+/// One shade level of the asset: its value and its atlas with mip levels.
+#[derive(Clone, Debug)]
+pub struct ShadeLevel {
+    pub shade: f32,
+    pub atlas: MipChain,
+}
+
+/// A baked asset as a viewer sees it.
+#[derive(Clone, Debug)]
+pub struct BakedAsset {
+    pub mesh: Mesh,
+    pub geometry: WorldGeometry,
+    /// Sorted by shade.
+    pub levels: Vec<ShadeLevel>,
+    pub blend: BlendMode,
+    pub shininess_factor: f32,
+    pub lighting: Lighting,
+    pub cameras: Vec<NamedCamera>,
+}
+
+impl BakedAsset {
+    /// Reads a .glb or .gltf written by paintbake.
+    pub fn load(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let mut read = file_reader(path);
+        let (mesh, _) = from_bytes(&bytes, path, &mut read)?;
+        let error = |message: String| Error::Mesh {
+            file: path.to_path_buf(),
+            message,
+        };
+        let gltf = gltf::Gltf::from_slice(&bytes)
+            .map_err(|e| error(format!("not a valid glTF file: {e}")))?;
+        let buffers = load_buffers(&gltf, path, &mut read)?;
+        let material = gltf
+            .materials()
+            .find(|m| m.extension_value(EXTENSION).is_some())
+            .ok_or_else(|| error(format!("no material carries the {EXTENSION} extension")))?;
+        let ext = material.extension_value(EXTENSION).expect("checked above");
+
+        let mut image_bytes = |texture: u64| -> Result<(Vec<u8>, String)> {
+            let texture = gltf
+                .textures()
+                .nth(texture as usize)
+                .ok_or_else(|| error(format!("texture {texture} does not exist")))?;
+            match texture.source().source() {
+                gltf::image::Source::View { view, .. } => {
+                    let data = &buffers[view.buffer().index()];
+                    let range = view.offset()..view.offset() + view.length();
+                    let slice = data.get(range).ok_or_else(|| {
+                        error(format!(
+                            "image {} runs past its buffer",
+                            texture.source().index()
+                        ))
+                    })?;
+                    Ok((
+                        slice.to_vec(),
+                        format!("image {}", texture.source().index()),
+                    ))
+                }
+                gltf::image::Source::Uri { uri, .. } => Ok((read(uri)?, uri.to_string())),
+            }
+        };
+
+        let mut levels = Vec::new();
+        for level in ext["shadeLevels"]
+            .as_array()
+            .ok_or_else(|| error("shadeLevels is missing".into()))?
+        {
+            let shade = level["shade"]
+                .as_f64()
+                .ok_or_else(|| error("a shade level lacks `shade`".into()))?
+                as f32;
+            let index = level["texture"]["index"]
+                .as_u64()
+                .ok_or_else(|| error("a shade level lacks `texture.index`".into()))?;
+            let (bytes, name) = image_bytes(index)?;
+            let image = LinearImage::decode(&bytes, &path.join(&name), Encoding::Srgb)?;
+            levels.push(ShadeLevel {
+                shade,
+                atlas: MipChain::new(image),
+            });
+        }
+        if levels.is_empty() {
+            return Err(error("the extension has no shade levels".into()));
+        }
+        levels.sort_by(|a, b| a.shade.total_cmp(&b.shade));
+        let blend = match ext["blend"].as_str() {
+            Some("luminance") => BlendMode::Luminance,
+            _ => BlendMode::PerChannel,
+        };
+        let shininess_factor = ext["shininessFactor"].as_f64().unwrap_or(32.0) as f32;
+
+        let extras: AssetExtras = gltf
+            .document
+            .as_json()
+            .asset
+            .extras
+            .as_ref()
+            .and_then(|raw| serde_json::from_str::<Value>(raw.get()).ok())
+            .and_then(|v| serde_json::from_value(v["paintbake"].clone()).ok())
+            .unwrap_or_default();
+        let lights = read_lights(&gltf);
+        Ok(BakedAsset {
+            geometry: mesh.world(),
+            mesh,
+            levels,
+            blend,
+            shininess_factor,
+            lighting: Lighting {
+                ambient: extras.ambient.into(),
+                lights,
+            },
+            cameras: extras.cameras,
+        })
+    }
+
+    /// The shade values of the levels, in order.
+    pub fn shades(&self) -> Vec<f32> {
+        self.levels.iter().map(|l| l.shade).collect()
+    }
+}
+
+/// The KHR_lights_punctual lights placed by the default scene's nodes, with paintbake's
+/// exact terms from their `extras` when present (else KHR's colour × intensity and
+/// physical inverse-square falloff).
+fn read_lights(gltf: &gltf::Gltf) -> Vec<Light> {
+    let Some(scene) = gltf.default_scene().or_else(|| gltf.scenes().next()) else {
+        return Vec::new();
+    };
+    let mut lights = Vec::new();
+    let mut stack: Vec<(gltf::Node, glam::Mat4)> =
+        scene.nodes().map(|n| (n, glam::Mat4::IDENTITY)).collect();
+    while let Some((node, parent)) = stack.pop() {
+        let world = parent * glam::Mat4::from_cols_array_2d(&node.transform().matrix());
+        if let Some(light) = node.light() {
+            let (_, rotation, translation) = world.to_scale_rotation_translation();
+            let direction = (rotation * -Vec3::Z).normalize_or(-Vec3::Z);
+            let extras: Option<LightExtras> = light
+                .extras()
+                .as_ref()
+                .and_then(|raw| serde_json::from_str::<Value>(raw.get()).ok())
+                .and_then(|v| serde_json::from_value(v["paintbake"].clone()).ok());
+            let colour = Vec3::from(light.color()) * light.intensity();
+            let kind = match light.kind() {
+                gltf::khr_lights_punctual::Kind::Point => LightKind::Point,
+                gltf::khr_lights_punctual::Kind::Directional => LightKind::Directional,
+                gltf::khr_lights_punctual::Kind::Spot {
+                    inner_cone_angle,
+                    outer_cone_angle,
+                } => LightKind::Spot {
+                    cos_inner: inner_cone_angle.cos(),
+                    cos_outer: outer_cone_angle.cos(),
+                },
+            };
+            lights.push((
+                light.index(),
+                Light {
+                    kind,
+                    position: translation,
+                    direction,
+                    diffuse: extras.as_ref().map_or(colour, |e| e.diffuse.into()),
+                    specular: extras.as_ref().map_or(colour, |e| e.specular.into()),
+                    attenuation: extras.as_ref().map_or([0.0, 0.0, 1.0], |e| e.attenuation),
+                },
+            ));
+        }
+        stack.extend(node.children().map(|c| (c, world)));
+    }
+    // In the order of the file's light list, as the scene file declared them.
+    lights.sort_by_key(|(index, _)| *index);
+    lights.into_iter().map(|(_, light)| light).collect()
+}
