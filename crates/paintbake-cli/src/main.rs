@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
+
+mod view;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use paintbake::demo::{DemoOptions, write_demo};
@@ -111,6 +113,17 @@ enum Command {
         /// Also write the shade value s as a grey image (the paper's intensity values).
         #[arg(long, value_name = "PNG")]
         shade_image: Option<PathBuf>,
+    },
+    /// Serve a local page showing a baked .glb (orbit camera, light controls, shade-value
+    /// and coverage views); prints http://127.0.0.1:PORT/ when ready.
+    View {
+        input: PathBuf,
+        /// Port on 127.0.0.1 (0 picks a free one).
+        #[arg(long, default_value_t = 8737)]
+        port: u16,
+        /// The viewer's files (default: tools/viewer of the source tree).
+        #[arg(long, value_name = "DIR")]
+        viewer_dir: Option<PathBuf>,
     },
     /// Time bakes at several atlas resolutions against the raw cost of their rays.
     ///
@@ -263,6 +276,19 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 spp,
                 background,
                 shade_image,
+            })?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::View {
+            input,
+            port,
+            viewer_dir,
+        } => {
+            let root = view::viewer_root(viewer_dir);
+            view::serve(&input, port, &root, &|url| {
+                println!("{url}");
+                use std::io::Write;
+                let _ = std::io::stdout().flush();
             })?;
             Ok(ExitCode::SUCCESS)
         }

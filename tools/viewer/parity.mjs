@@ -1,0 +1,224 @@
+#!/usr/bin/env node
+// Renders a paintbake .glb in headless Chromium (WebGL2 on SwiftShader) through three.js and
+// shaders/paintbake-three.js, for comparison with the CPU reference (`paintbake render`).
+//
+//   node parity.mjs GLB OUT_PNG WIDTH HEIGHT EYE AT FOV LIGHTDIR [AMBIENT]
+//
+// EYE, AT, LIGHTDIR, AMBIENT are "x,y,z"; FOV is the vertical field of view in degrees;
+// LIGHTDIR is the way the single white directional light travels. No ambient unless given.
+// The PNG is sRGB-encoded by the shader (u_outputSrgb = 1), background black, no tone
+// mapping, 4x MSAA. Exits non-zero on any failure.
+
+import http from 'node:http';
+import fs from 'node:fs';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+import { PNG } from 'pngjs';
+
+const here = path.dirname(fileURLToPath(import.meta.url));
+const repo = path.resolve(here, '..', '..');
+
+function fail(message) {
+  console.error(`parity.mjs: ${message}`);
+  process.exit(2);
+}
+
+const triple = (text, what) => {
+  const v = String(text ?? '').split(',').map(Number);
+  if (v.length !== 3 || !v.every(Number.isFinite)) fail(`${what} must be x,y,z, got ${JSON.stringify(text)}`);
+  return v;
+};
+
+const args = process.argv.slice(2);
+if (args.length < 8 || args.length > 9) {
+  fail('usage: node parity.mjs GLB OUT_PNG WIDTH HEIGHT EYE AT FOV LIGHTDIR [AMBIENT]');
+}
+const [glbPath, outPng] = [path.resolve(args[0]), path.resolve(args[1])];
+const width = Number(args[2]);
+const height = Number(args[3]);
+if (!Number.isInteger(width) || !Number.isInteger(height) || width < 1 || height < 1 || width > 8192 || height > 8192) {
+  fail('WIDTH and HEIGHT must be positive integers');
+}
+const view = {
+  width,
+  height,
+  eye: triple(args[4], 'EYE'),
+  at: triple(args[5], 'AT'),
+  fov: Number(args[6]),
+  lightDir: triple(args[7], 'LIGHTDIR'),
+  ambient: args[8] ? triple(args[8], 'AMBIENT') : [0, 0, 0],
+};
+if (!(view.fov > 0 && view.fov < 180)) fail('FOV must be in (0, 180) degrees');
+if (!fs.existsSync(glbPath)) fail(`no such file: ${glbPath}`);
+const executablePath = process.env.PAINTBAKE_CHROMIUM || '/usr/bin/chromium';
+if (!fs.existsSync(executablePath)) fail(`no chromium at ${executablePath} (apt-get install chromium)`);
+
+// The page: the same plugin as the viewer, a fixed camera and one light.
+const PAGE = `<!doctype html>
+<html><head><meta charset="utf-8"><title>paintbake parity</title>
+<script type="importmap">{ "imports": { "three": "/three/build/three.module.js", "three/addons/": "/three/examples/jsm/" } }</script>
+</head><body style="margin:0;background:#000">
+<script type="module">
+import * as THREE from 'three';
+import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+import { PaintbakeShadingPlugin } from '/shaders/paintbake-three.js';
+window.renderParity = async (view) => {
+  const canvas = document.createElement('canvas');
+  canvas.width = view.width;
+  canvas.height = view.height;
+  canvas.style.width = view.width + 'px';
+  canvas.style.height = view.height + 'px';
+  document.body.appendChild(canvas);
+  const context = canvas.getContext('webgl2', { antialias: true, preserveDrawingBuffer: true, alpha: false, premultipliedAlpha: false });
+  if (!context) throw new Error('no WebGL2 context');
+  const renderer = new THREE.WebGLRenderer({ canvas, context });
+  renderer.setPixelRatio(1);
+  renderer.setSize(view.width, view.height, false);
+  renderer.toneMapping = THREE.NoToneMapping;
+  // The shader encodes sRGB itself (u_outputSrgb = 1); three must not encode again.
+  renderer.outputColorSpace = THREE.LinearSRGBColorSpace;
+  renderer.setClearColor(0x000000, 1);
+  let plugin = null;
+  const loader = new GLTFLoader();
+  loader.register((parser) => (plugin = new PaintbakeShadingPlugin(parser)));
+  const gltf = await loader.loadAsync('/asset.glb');
+  if (!plugin || plugin.materials.size === 0) throw new Error('the asset has no PAINTBAKE_painted_shading material');
+  plugin.setLights([{ type: 'directional', direction: view.lightDir, diffuse: [1, 1, 1], specular: [1, 1, 1] }]);
+  plugin.setAmbient(view.ambient);
+  plugin.setOutputSrgb(true);
+  const scene = new THREE.Scene();
+  scene.add(gltf.scene);
+  const camera = new THREE.PerspectiveCamera(view.fov, view.width / view.height, 0.01, 1000);
+  camera.position.fromArray(view.eye);
+  camera.up.set(0, 1, 0);
+  camera.lookAt(new THREE.Vector3().fromArray(view.at));
+  camera.updateMatrixWorld(true);
+  renderer.render(scene, camera);
+  const gl = renderer.getContext();
+  const error = gl.getError();
+  if (error !== gl.NO_ERROR) throw new Error('WebGL error 0x' + error.toString(16));
+  const pixels = new Uint8Array(view.width * view.height * 4);
+  gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+  gl.readPixels(0, 0, view.width, view.height, gl.RGBA, gl.UNSIGNED_BYTE, pixels);
+  // readPixels is bottom-up; PNG rows are top-down.
+  const rowBytes = view.width * 4;
+  const flipped = new Uint8Array(pixels.length);
+  for (let y = 0; y < view.height; y++) {
+    flipped.set(pixels.subarray((view.height - 1 - y) * rowBytes, (view.height - y) * rowBytes), y * rowBytes);
+  }
+  let binary = '';
+  for (let i = 0; i < flipped.length; i += 0x8000) binary += String.fromCharCode(...flipped.subarray(i, i + 0x8000));
+  return { pixels: btoa(binary), warnings: plugin.warnings, renderer: gl.getParameter(gl.RENDERER) };
+};
+window.parityReady = true;
+</script></body></html>`;
+
+const TYPES = {
+  '.html': 'text/html; charset=utf-8',
+  '.js': 'text/javascript; charset=utf-8',
+  '.mjs': 'text/javascript; charset=utf-8',
+  '.json': 'application/json',
+  '.vert': 'text/plain; charset=utf-8',
+  '.frag': 'text/plain; charset=utf-8',
+  '.wgsl': 'text/plain; charset=utf-8',
+  '.glb': 'model/gltf-binary',
+  '.png': 'image/png',
+};
+
+// Maps a URL path under `prefix` to a file under `root`, refusing anything outside it.
+function under(root, rest) {
+  const file = path.resolve(root, '.' + path.posix.normalize('/' + rest));
+  return file === root || file.startsWith(root + path.sep) ? file : null;
+}
+
+function resolveUrl(pathname) {
+  if (pathname === '/' || pathname === '/parity.html') return { body: PAGE, type: TYPES['.html'] };
+  if (pathname === '/favicon.ico') return { body: '', type: 'image/x-icon' };
+  if (pathname === '/asset.glb') return { file: glbPath };
+  if (pathname.startsWith('/three/')) return { file: under(path.join(here, 'node_modules', 'three'), pathname.slice('/three/'.length)) };
+  if (pathname.startsWith('/shaders/')) return { file: under(path.join(repo, 'shaders'), pathname.slice('/shaders/'.length)) };
+  return { file: under(here, pathname.slice(1)) };
+}
+
+const server = http.createServer((req, res) => {
+  let pathname;
+  try {
+    pathname = decodeURIComponent(new URL(req.url, 'http://127.0.0.1').pathname);
+  } catch {
+    res.writeHead(400).end();
+    return;
+  }
+  const target = resolveUrl(pathname);
+  if (target.body !== undefined) {
+    res.writeHead(200, { 'content-type': target.type, 'cache-control': 'no-store' }).end(target.body);
+    return;
+  }
+  if (!target.file) {
+    res.writeHead(404).end();
+    return;
+  }
+  fs.readFile(target.file, (err, data) => {
+    if (err) {
+      res.writeHead(404).end();
+      return;
+    }
+    const type = TYPES[path.extname(target.file).toLowerCase()] ?? 'application/octet-stream';
+    res.writeHead(200, { 'content-type': type, 'cache-control': 'no-store' }).end(data);
+  });
+});
+
+let browser = null;
+const timer = setTimeout(() => {
+  console.error('parity.mjs: timed out after 120 s');
+  process.exit(3);
+}, 120_000);
+
+try {
+  await new Promise((resolve, reject) => {
+    server.once('error', reject);
+    server.listen(0, '127.0.0.1', resolve);
+  });
+  const { port } = server.address();
+  browser = await chromium.launch({
+    executablePath,
+    args: [
+      '--headless',
+      '--no-sandbox',
+      '--use-angle=swiftshader',
+      '--enable-unsafe-swiftshader',
+      '--disable-gpu-sandbox',
+      '--disable-background-networking',
+      '--disable-component-update',
+      '--disable-sync',
+      '--no-first-run',
+    ],
+  });
+  const page = await browser.newPage({ viewport: { width: Math.max(width, 16), height: Math.max(height, 16) }, deviceScaleFactor: 1 });
+  const pageErrors = [];
+  page.on('pageerror', (e) => pageErrors.push(String(e)));
+  page.on('console', (m) => {
+    if (m.type() === 'error' || m.type() === 'warning') console.error(`browser ${m.type()}: ${m.text()}`);
+  });
+  await page.goto(`http://127.0.0.1:${port}/parity.html`);
+  await page.waitForFunction(() => window.parityReady === true, null, { timeout: 60_000 }).catch((e) => {
+    throw new Error(`page did not load: ${e.message}; ${pageErrors.join('; ')}`);
+  });
+  const result = await page.evaluate((v) => window.renderParity(v), view);
+  if (pageErrors.length) throw new Error(`page errors: ${pageErrors.join('; ')}`);
+  const png = new PNG({ width, height, colorType: 6 });
+  Buffer.from(result.pixels, 'base64').copy(png.data);
+  fs.mkdirSync(path.dirname(outPng), { recursive: true });
+  fs.writeFileSync(outPng, PNG.sync.write(png));
+  console.error(`parity.mjs: wrote ${outPng} (${width}x${height}, ${result.renderer})`);
+  for (const w of result.warnings) console.error(`parity.mjs: warning: ${w}`);
+  await browser.close();
+  browser = null;
+  server.close();
+  clearTimeout(timer);
+} catch (error) {
+  console.error(`parity.mjs: ${error?.stack ?? error}`);
+  if (browser) await browser.close().catch(() => {});
+  server.close();
+  process.exit(1);
+}
