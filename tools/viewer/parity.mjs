@@ -4,10 +4,13 @@
 //
 //   node parity.mjs GLB OUT_PNG WIDTH HEIGHT EYE AT FOV LIGHTDIR [AMBIENT]
 //
+// LIGHTDIR may be `asset` for the asset's own lights and ambient. PARITY_SUPERSAMPLE=k
+// (default 2) renders a k x k ordered grid per pixel, averaged in linear light; 1 = 4x MSAA.
+//
 // EYE, AT, LIGHTDIR, AMBIENT are "x,y,z"; FOV is the vertical field of view in degrees;
 // LIGHTDIR is the way the single white directional light travels. No ambient unless given.
 // The PNG is sRGB-encoded by the shader (u_outputSrgb = 1), background black, no tone
-// mapping, 4x MSAA. Exits non-zero on any failure.
+// mapping. Exits non-zero on any failure.
 
 import http from 'node:http';
 import fs from 'node:fs';
@@ -46,9 +49,16 @@ const view = {
   eye: triple(args[4], 'EYE'),
   at: triple(args[5], 'AT'),
   fov: Number(args[6]),
-  lightDir: triple(args[7], 'LIGHTDIR'),
-  ambient: args[8] ? triple(args[8], 'AMBIENT') : [0, 0, 0],
+  // "asset": the asset's own KHR lights and extras.paintbake.ambient (like `paintbake
+  // render` without --light), for checking the plugin's KHR_lights_punctual path.
+  lightDir: args[7] === 'asset' ? null : triple(args[7], 'LIGHTDIR'),
+  ambient: args[8] ? triple(args[8], 'AMBIENT') : args[7] === 'asset' ? null : [0, 0, 0],
+  // Supersampling factor: 1 = one shaded sample per pixel with 4x MSAA edges; k > 1 = a
+  // k x k ordered grid (rendered at k times the size without MSAA, averaged in linear light
+  // here), the sample pattern of the CPU renderer's --spp k*k.
+  ss: Number(process.env.PARITY_SUPERSAMPLE ?? 2),
 };
+if (!Number.isInteger(view.ss) || view.ss < 1 || view.ss > 4) fail('PARITY_SUPERSAMPLE must be 1..4');
 if (!(view.fov > 0 && view.fov < 180)) fail('FOV must be in (0, 180) degrees');
 if (!fs.existsSync(glbPath)) fail(`no such file: ${glbPath}`);
 const executablePath = process.env.PAINTBAKE_CHROMIUM || '/usr/bin/chromium';
@@ -64,13 +74,14 @@ import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { PaintbakeShadingPlugin } from '/shaders/paintbake-three.js';
 window.renderParity = async (view) => {
+  view = { ...view, width: view.width * view.ss, height: view.height * view.ss };
   const canvas = document.createElement('canvas');
   canvas.width = view.width;
   canvas.height = view.height;
   canvas.style.width = view.width + 'px';
   canvas.style.height = view.height + 'px';
   document.body.appendChild(canvas);
-  const context = canvas.getContext('webgl2', { antialias: true, preserveDrawingBuffer: true, alpha: false, premultipliedAlpha: false });
+  const context = canvas.getContext('webgl2', { antialias: view.ss === 1, preserveDrawingBuffer: true, alpha: false, premultipliedAlpha: false });
   if (!context) throw new Error('no WebGL2 context');
   const renderer = new THREE.WebGLRenderer({ canvas, context });
   renderer.setPixelRatio(1);
@@ -84,8 +95,8 @@ window.renderParity = async (view) => {
   loader.register((parser) => (plugin = new PaintbakeShadingPlugin(parser)));
   const gltf = await loader.loadAsync('/asset.glb');
   if (!plugin || plugin.materials.size === 0) throw new Error('the asset has no PAINTBAKE_painted_shading material');
-  plugin.setLights([{ type: 'directional', direction: view.lightDir, diffuse: [1, 1, 1], specular: [1, 1, 1] }]);
-  plugin.setAmbient(view.ambient);
+  if (view.lightDir) plugin.setLights([{ type: 'directional', direction: view.lightDir, diffuse: [1, 1, 1], specular: [1, 1, 1] }]);
+  if (view.ambient) plugin.setAmbient(view.ambient);
   plugin.setOutputSrgb(true);
   const scene = new THREE.Scene();
   scene.add(gltf.scene);
@@ -168,6 +179,31 @@ const server = http.createServer((req, res) => {
   });
 });
 
+// The exact sRGB curve (IEC 61966-2-1). Only for averaging the supersamples in linear light,
+// as the CPU renderer averages its samples before encoding; no lighting happens here.
+const srgbToLinear = (c) => (c <= 0.04045 ? c / 12.92 : ((c + 0.055) / 1.055) ** 2.4);
+const linearToSrgb = (c) => {
+  c = Math.min(Math.max(c, 0), 1);
+  return c <= 0.0031308 ? c * 12.92 : 1.055 * c ** (1 / 2.4) - 0.055;
+};
+const DECODE = Float64Array.from({ length: 256 }, (_, i) => srgbToLinear(i / 255));
+
+function downsample(src, dst, w, h, k) {
+  const bigW = w * k;
+  for (let y = 0; y < h; y++) {
+    for (let x = 0; x < w; x++) {
+      for (let c = 0; c < 3; c++) {
+        let sum = 0;
+        for (let sy = 0; sy < k; sy++) {
+          for (let sx = 0; sx < k; sx++) sum += DECODE[src[((y * k + sy) * bigW + x * k + sx) * 4 + c]];
+        }
+        dst[(y * w + x) * 4 + c] = Math.round(linearToSrgb(sum / (k * k)) * 255);
+      }
+      dst[(y * w + x) * 4 + 3] = 255;
+    }
+  }
+}
+
 let browser = null;
 const timer = setTimeout(() => {
   console.error('parity.mjs: timed out after 120 s');
@@ -194,7 +230,7 @@ try {
       '--no-first-run',
     ],
   });
-  const page = await browser.newPage({ viewport: { width: Math.max(width, 16), height: Math.max(height, 16) }, deviceScaleFactor: 1 });
+  const page = await browser.newPage({ viewport: { width: Math.max(width * view.ss, 16), height: Math.max(height * view.ss, 16) }, deviceScaleFactor: 1 });
   const pageErrors = [];
   page.on('pageerror', (e) => pageErrors.push(String(e)));
   page.on('console', (m) => {
@@ -207,7 +243,12 @@ try {
   const result = await page.evaluate((v) => window.renderParity(v), view);
   if (pageErrors.length) throw new Error(`page errors: ${pageErrors.join('; ')}`);
   const png = new PNG({ width, height, colorType: 6 });
-  Buffer.from(result.pixels, 'base64').copy(png.data);
+  const big = Buffer.from(result.pixels, 'base64');
+  if (view.ss === 1) {
+    big.copy(png.data);
+  } else {
+    downsample(big, png.data, width, height, view.ss);
+  }
   fs.mkdirSync(path.dirname(outPng), { recursive: true });
   fs.writeFileSync(outPng, PNG.sync.write(png));
   console.error(`parity.mjs: wrote ${outPng} (${width}x${height}, ${result.renderer})`);

@@ -34,6 +34,8 @@ pub struct BakedAsset {
     pub levels: Vec<ShadeLevel>,
     pub blend: BlendMode,
     pub shininess_factor: f32,
+    /// The shininess atlas (exponent = 255 × red), when the asset has one.
+    pub shininess: Option<MipChain>,
     pub lighting: Lighting,
     pub cameras: Vec<NamedCamera>,
 }
@@ -109,6 +111,17 @@ impl BakedAsset {
             _ => BlendMode::PerChannel,
         };
         let shininess_factor = ext["shininessFactor"].as_f64().unwrap_or(32.0) as f32;
+        let shininess = match ext["shininessTexture"]["index"].as_u64() {
+            Some(index) => {
+                let (bytes, name) = image_bytes(index)?;
+                Some(MipChain::new(LinearImage::decode(
+                    &bytes,
+                    &path.join(&name),
+                    Encoding::Linear,
+                )?))
+            }
+            None => None,
+        };
 
         let extras: AssetExtras = gltf
             .document
@@ -126,6 +139,7 @@ impl BakedAsset {
             levels,
             blend,
             shininess_factor,
+            shininess,
             lighting: Lighting {
                 ambient: extras.ambient.into(),
                 lights,

@@ -19,10 +19,11 @@ use rayon::prelude::*;
 
 use crate::atlas::TexelGeometry;
 use crate::atlas::dilate::dilate;
+use crate::imaging::LinearImage;
 use crate::mesh::WorldGeometry;
 use crate::painting::{PaintingImages, interpolate};
 use crate::scene::PaintingKind;
-use crate::visibility::{BvhPreset, SceneBvh, View, sights};
+use crate::visibility::{BvhPreset, SceneBvh, Sight, View, sights};
 
 /// Options of the bake, with documented defaults.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,6 +32,9 @@ pub struct BakeOptions {
     pub max_angle_deg: f32,
     /// BVH build quality (default [`BvhPreset::MediumBuild`]).
     pub bvh: BvhPreset,
+    /// The default specular exponent, which paintings without a shininess image
+    /// contribute to the shininess atlas (default 32, from `shading.shininess`).
+    pub shininess: f32,
     /// Weight below which a texel counts as uncovered (default 1e-4: a texel seen only at
     /// α within 0.01% of α_m is not trusted).
     pub min_weight: f32,
@@ -41,6 +45,7 @@ impl Default for BakeOptions {
         BakeOptions {
             max_angle_deg: 85.0,
             bvh: BvhPreset::MediumBuild,
+            shininess: 32.0,
             min_weight: 1e-4,
         }
     }
@@ -104,6 +109,9 @@ pub struct Baked {
     pub resolution: u32,
     /// Base atlases sorted by shade value.
     pub levels: Vec<ShadeAtlas>,
+    /// The shininess atlas, exponent / 255 per texel, when a painting has a shininess
+    /// image (paintings without one contribute the default exponent).
+    pub shininess: Option<Vec<f32>>,
     /// Per atlas texel: the summed painting weight Σ m_j (0 where nothing covers it).
     pub weight: Vec<f32>,
     /// Per atlas texel: whether a painting covers it (surface texels only).
@@ -115,6 +123,24 @@ impl Baked {
     /// The highest shade level: the lit painting plain glTF viewers show.
     pub fn highest(&self) -> &ShadeAtlas {
         self.levels.last().expect("a bake has at least one level")
+    }
+}
+
+/// Samples one of a painting's images for a texel. The tap mask belongs to the view's
+/// pixel grid; images of another size (smaller shade images, masks) are filtered normally.
+fn sample_for(image: &LinearImage, sight: &Sight, grid: (u32, u32)) -> Vec4 {
+    if (image.width, image.height) == grid {
+        image.sample_bilinear_taps(sight.uv, sight.taps)
+    } else {
+        image.sample_bilinear(sight.uv)
+    }
+}
+
+/// The painting's mask for a texel: the user's image, or 1 - α/α_m (paper 4.4.2).
+fn mask_weight(images: &PaintingImages, sight: &Sight, grid: (u32, u32), max_angle: f32) -> f32 {
+    match &images.mask {
+        Some(mask) => sample_for(mask, sight, grid).x,
+        None => (1.0 - sight.angle / max_angle).max(0.0),
     }
 }
 
@@ -146,6 +172,16 @@ pub fn bake(
     // Per texel, `level_count` entries: Σ m_j × premultiplied t_j(d); alpha is Σ m_j α_j(d).
     let mut sums: Vec<Vec4> = vec![Vec4::ZERO; n * level_count];
     let mut weight = vec![0f32; n];
+    let with_shininess = paintings
+        .iter()
+        .any(|p| p.kind == PaintingKind::Base && p.images.shininess.is_some());
+    // Per texel: Σ m × exponent/255 and Σ m, only when some painting has shininess.
+    let mut shininess_sums = if with_shininess {
+        vec![glam::Vec2::ZERO; n]
+    } else {
+        Vec::new()
+    };
+    let default_shininess = options.shininess / 255.0;
     let max_angle = options.max_angle_deg.to_radians();
     let rays_before = bvh.rays_cast();
     let mut painting_stats = Vec::new();
@@ -161,24 +197,17 @@ pub fn bake(
             .zip(seen.par_iter())
             .map_init(Vec::new, |samples, ((texel_sums, texel_weight), sight)| {
                 let Some(sight) = sight else { return 0 };
-                // The tap mask belongs to the view's pixel grid; images of another size
-                // (smaller shade images, masks) are filtered normally.
-                let sample = |image: &crate::imaging::LinearImage| {
-                    if (image.width, image.height) == grid {
-                        image.sample_bilinear_taps(sight.uv, sight.taps)
-                    } else {
-                        image.sample_bilinear(sight.uv)
-                    }
-                };
-                let mask = match &images.mask {
-                    Some(mask) => sample(mask).x,
-                    None => (1.0 - sight.angle / max_angle).max(0.0),
-                };
+                let mask = mask_weight(images, sight, grid, max_angle);
                 if mask <= 0.0 {
                     return 0;
                 }
                 samples.clear();
-                samples.extend(images.shades.iter().map(|(d, image)| (*d, sample(image))));
+                samples.extend(
+                    images
+                        .shades
+                        .iter()
+                        .map(|(d, image)| (*d, sample_for(image, sight, grid))),
+                );
                 let mut painted = false;
                 for (sum, &d) in texel_sums.iter_mut().zip(&levels) {
                     let value = interpolate(samples, d) * mask;
@@ -191,6 +220,22 @@ pub fn bake(
                 painted as usize
             })
             .sum();
+        if with_shininess {
+            shininess_sums
+                .par_iter_mut()
+                .zip(seen.par_iter())
+                .for_each(|(sum, sight)| {
+                    let Some(sight) = sight else { return };
+                    let mask = mask_weight(images, sight, grid, max_angle);
+                    if mask > 0.0 {
+                        let value = images
+                            .shininess
+                            .as_ref()
+                            .map_or(default_shininess, |s| sample_for(s, sight, grid).x);
+                        *sum += glam::Vec2::new(mask * value, mask);
+                    }
+                });
+        }
         painting_stats.push(PaintingStats {
             name: painting.name.to_string(),
             texels: count,
@@ -258,10 +303,31 @@ pub fn bake(
         })
         .collect();
 
+    let shininess = with_shininess.then(|| {
+        let mut atlas = vec![Vec4::splat(default_shininess); size];
+        let mut filled = vec![false; size];
+        for (t, sum) in texels.texels.iter().zip(&shininess_sums) {
+            if sum.y > options.min_weight {
+                let at = (t.y * resolution + t.x) as usize;
+                atlas[at] = Vec4::splat(sum.x / sum.y);
+                filled[at] = true;
+            }
+        }
+        dilate(
+            &mut atlas,
+            &mut filled,
+            resolution as usize,
+            resolution as usize,
+            None,
+        );
+        atlas.iter().map(|v| v.x).collect()
+    });
+
     let surface = covered_count + uncovered;
     Baked {
         resolution,
         levels,
+        shininess,
         weight: atlas_weight,
         covered,
         stats: BakeStats {

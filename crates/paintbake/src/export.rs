@@ -164,16 +164,27 @@ pub fn build(
     }
     pngs.push(encode_png_grey(&coverage_values(baked), res, res)?);
     let coverage_texture = pngs.len() - 1;
+    let shininess_texture = match &baked.shininess {
+        Some(values) => {
+            pngs.push(encode_png_grey(values, res, res)?);
+            Some(pngs.len() - 1)
+        }
+        None => None,
+    };
 
     let mut writer = BufferWriter::default();
     let (nodes, meshes) = write_nodes(mesh, &mut writer, Some(0))?;
 
-    let extension = json!({
+    let mut extension = json!({
         "shadeLevels": shade_levels,
         "blend": settings.blend.as_str(),
         "shininessFactor": settings.shininess,
         "coverageTexture": { "index": coverage_texture },
     });
+    if let Some(index) = shininess_texture {
+        // Exponent = 255 × red, linear data (docs/conventions.md).
+        extension["shininessTexture"] = json!({ "index": index });
+    }
     let material = json!({
         "name": "paintbake",
         "pbrMetallicRoughness": {

@@ -22,6 +22,8 @@ pub struct PaintingImages {
     pub shades: Vec<(f32, LinearImage)>,
     /// The user's mask (red channel used), if any.
     pub mask: Option<LinearImage>,
+    /// The specular exponent image (red channel, linear: exponent = 255 × value), if any.
+    pub shininess: Option<LinearImage>,
 }
 
 impl PaintingImages {
@@ -61,6 +63,11 @@ impl PaintingImages {
             .as_deref()
             .map(|m| read("mask", m, Encoding::Linear))
             .transpose()?;
+        let shininess = spec
+            .shininess
+            .as_deref()
+            .map(|m| read("shininess", m, Encoding::Linear))
+            .transpose()?;
 
         let (reference_file, reference) = (&spec.shades[0].image, &shades[0].1);
         let check = |field: String, file: &str, image: &LinearImage| -> Result<()> {
@@ -83,14 +90,25 @@ impl PaintingImages {
         if let (Some(file), Some(image)) = (&spec.mask, &mask) {
             check("mask".into(), file, image)?;
         }
+        if let (Some(file), Some(image)) = (&spec.shininess, &shininess) {
+            check("shininess".into(), file, image)?;
+        }
         shades.sort_by(|a, b| a.0.total_cmp(&b.0));
-        Ok(PaintingImages { shades, mask })
+        Ok(PaintingImages {
+            shades,
+            mask,
+            shininess,
+        })
     }
 
     /// Builds a painting from images in memory (tests, the demo); sorts by shade value.
     pub fn from_images(mut shades: Vec<(f32, LinearImage)>, mask: Option<LinearImage>) -> Self {
         shades.sort_by(|a, b| a.0.total_cmp(&b.0));
-        PaintingImages { shades, mask }
+        PaintingImages {
+            shades,
+            mask,
+            shininess: None,
+        }
     }
 }
 

@@ -156,7 +156,6 @@ pub fn bake_scene(
         }
         for (field, present) in [
             ("bump", spec.bump.is_some()),
-            ("shininess", spec.shininess.is_some()),
             ("mips", !spec.mips.is_empty()),
         ] {
             if present {
@@ -207,6 +206,7 @@ pub fn bake_scene(
         .collect();
     let mut bake_options = options.bake.clone();
     bake_options.max_angle_deg = scene.spec.shading.max_angle_deg;
+    bake_options.shininess = scene.spec.shading.shininess;
     progress.stage(
         "baking",
         inputs
@@ -281,6 +281,12 @@ pub fn bake_scene(
             files.push((
                 dir.join(format!("{stem}.png")),
                 export::encode_png_srgb(&level.texels, res, res)?,
+            ));
+        }
+        if let Some(shininess) = &baked.shininess {
+            files.push((
+                dir.join("shininess.png"),
+                export::encode_png_grey(shininess, res, res)?,
             ));
         }
         let coverage = export::coverage_values(&baked);

@@ -172,13 +172,14 @@ pub fn render_asset(
                             .iter()
                             .map(|l| l.atlas.sample(atlas_uv, lod).truncate()),
                     );
-                    let s = shade_value(
-                        &settings.lighting,
-                        p,
-                        n,
-                        settings.camera.eye,
-                        asset.shininess_factor,
-                    );
+                    // The shininess atlas holds exponent / 255 (docs/conventions.md).
+                    let exponent = asset
+                        .shininess
+                        .as_ref()
+                        .map_or(asset.shininess_factor, |atlas| {
+                            atlas.sample(atlas_uv, lod).x * 255.0
+                        });
+                    let s = shade_value(&settings.lighting, p, n, settings.camera.eye, exponent);
                     colour += blend_levels(&shades, &samples, s, asset.blend);
                     shade += (s.x + s.y + s.z) / 3.0;
                     hits += 1;

@@ -29,6 +29,18 @@ const SHININESS: f32 = 16.0;
 
 /// Writes and bakes the two-shade sphere with `lights`; returns the .glb.
 fn bake_sphere(name: &str, blend: BlendMode, lights: Vec<LightSpec>, ambient: [f32; 3]) -> PathBuf {
+    bake_shiny_sphere(name, blend, lights, ambient, None)
+}
+
+/// As [`bake_sphere`], with every painting carrying a uniform shininess image of 8-bit
+/// value `shininess` when given.
+fn bake_shiny_sphere(
+    name: &str,
+    blend: BlendMode,
+    lights: Vec<LightSpec>,
+    ambient: [f32; 3],
+    shininess: Option<u8>,
+) -> PathBuf {
     let dir = support::scratch_dir(name);
     let mesh = uv_sphere(48, RADIUS);
     std::fs::write(dir.join("mesh.glb"), mesh_glb(&mesh).unwrap()).unwrap();
@@ -36,6 +48,10 @@ fn bake_sphere(name: &str, blend: BlendMode, lights: Vec<LightSpec>, ambient: [f
         image::RgbImage::from_pixel(128, 128, image::Rgb(colour))
             .save(dir.join(file))
             .unwrap();
+    }
+    if let Some(value) = shininess {
+        let shiny = image::GrayImage::from_pixel(128, 128, image::Luma([value]));
+        shiny.save(dir.join("shiny.png")).unwrap();
     }
     let paintings = axis_views(2.5)
         .into_iter()
@@ -62,7 +78,7 @@ fn bake_sphere(name: &str, blend: BlendMode, lights: Vec<LightSpec>, ambient: [f
             ],
             mask: None,
             bump: None,
-            shininess: None,
+            shininess: shininess.map(|_| "shiny.png".to_string()),
             cutoff: None,
             falloff: None,
             mips: Vec::new(),
@@ -103,7 +119,13 @@ fn linear(c: [u8; 3]) -> Vec3 {
 
 /// The closed form at the analytic sphere point a pixel centre sees, or None off the
 /// sphere or near its silhouette (where facets and the halo legitimately differ).
-fn expected(camera: &Camera, uv: Vec2, lighting: &Lighting, blend: BlendMode) -> Option<Vec3> {
+fn expected(
+    camera: &Camera,
+    uv: Vec2,
+    lighting: &Lighting,
+    blend: BlendMode,
+    exponent: f32,
+) -> Option<Vec3> {
     let (o, d) = camera.ray(uv);
     let b = o.dot(d);
     let disc = b * b - (o.length_squared() - RADIUS * RADIUS);
@@ -121,7 +143,7 @@ fn expected(camera: &Camera, uv: Vec2, lighting: &Lighting, blend: BlendMode) ->
         let (l, att) = light.incidence(p);
         let r = 2.0 * n.dot(l) * n - l;
         let spec = if n.dot(l) > 0.0 {
-            r.dot(v).max(0.0).powf(SHININESS)
+            r.dot(v).max(0.0).powf(exponent)
         } else {
             0.0
         };
@@ -139,6 +161,10 @@ fn expected(camera: &Camera, uv: Vec2, lighting: &Lighting, blend: BlendMode) ->
 /// Renders the asset from +Z and returns (mean, 99th percentile) absolute error over the
 /// pixels where the closed form applies, and how many there were.
 fn compare(glb: &Path, blend: BlendMode) -> (f32, f32, usize) {
+    compare_with_exponent(glb, blend, SHININESS)
+}
+
+fn compare_with_exponent(glb: &Path, blend: BlendMode, exponent: f32) -> (f32, f32, usize) {
     let asset = BakedAsset::load(glb).expect("the .glb reads back");
     let bvh = SceneBvh::build(&asset.geometry, Default::default());
     let camera = Camera::new(
@@ -163,7 +189,7 @@ fn compare(glb: &Path, blend: BlendMode) -> (f32, f32, usize) {
     for y in 0..h {
         for x in 0..w {
             let uv = Vec2::new((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
-            if let Some(want) = expected(&camera, uv, &asset.lighting, blend) {
+            if let Some(want) = expected(&camera, uv, &asset.lighting, blend, exponent) {
                 let got = frame.colour.get(x, y).truncate();
                 errors.push((got - want).abs().max_element());
             }
@@ -287,8 +313,22 @@ fn luminance_mode_uses_one_weight_for_all_channels() {
     )
     .unwrap();
     let centre = Vec2::splat(0.5);
-    let per_channel = expected(&camera, centre, &asset.lighting, BlendMode::PerChannel).unwrap();
-    let luminance = expected(&camera, centre, &asset.lighting, BlendMode::Luminance).unwrap();
+    let per_channel = expected(
+        &camera,
+        centre,
+        &asset.lighting,
+        BlendMode::PerChannel,
+        SHININESS,
+    )
+    .unwrap();
+    let luminance = expected(
+        &camera,
+        centre,
+        &asset.lighting,
+        BlendMode::Luminance,
+        SHININESS,
+    )
+    .unwrap();
     assert!((per_channel - luminance).abs().max_element() > 0.1);
 }
 
@@ -327,4 +367,44 @@ fn point_attenuation_and_spot_cones_behave_as_specified() {
     // On its axis, inside the inner cone: only the (unit) distance attenuation.
     let (_, att) = spot.incidence(Vec3::ZERO);
     assert!((att - 1.0).abs() < 1e-6);
+}
+
+#[test]
+fn a_painted_shininess_image_sets_the_specular_exponent() {
+    // A light from behind the camera puts a highlight in the middle of the sphere.
+    let lights = vec![light(
+        LightType::Directional,
+        None,
+        Some([0.0, 0.0, -1.0]),
+        [0.3, 0.3, 0.3],
+    )];
+    let glb = bake_shiny_sphere(
+        "render_shininess",
+        BlendMode::PerChannel,
+        lights,
+        [0.0, 0.0, 0.0],
+        Some(64),
+    );
+    support::validate_gltf(&glb).assert_clean();
+    let asset = BakedAsset::load(&glb).unwrap();
+    let atlas = asset
+        .shininess
+        .as_ref()
+        .expect("the shininess atlas is exported");
+    // Every texel holds the painted value (64/255), gutters included.
+    assert!(
+        atlas.levels[0]
+            .pixels
+            .iter()
+            .all(|p| (p.x * 255.0 - 64.0).abs() < 0.51)
+    );
+    let (mean, p99, _) = compare_with_exponent(&glb, BlendMode::PerChannel, 64.0);
+    println!("shininess 64: mean {mean:.5}, p99 {p99:.5}");
+    assert!(mean < 0.004 && p99 < 0.02, "mean {mean}, p99 {p99}");
+    // The default exponent would give a visibly different highlight.
+    let (mean_default, _, _) = compare_with_exponent(&glb, BlendMode::PerChannel, SHININESS);
+    assert!(
+        mean_default > 4.0 * mean,
+        "exponent made no difference: {mean_default} vs {mean}"
+    );
 }

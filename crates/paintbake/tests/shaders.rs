@@ -250,6 +250,78 @@ fn wgsl_parses_and_validates_with_both_entry_points() {
     );
 }
 
+/// Checks that every implicit-derivative texture call (`call`, e.g. `textureSample(`) in
+/// the fragment entry point (from the line containing `entry` to the one containing `end`)
+/// sits in uniform control flow: before `end`, and only under branches whose condition
+/// starts with `uniform_prefix` (a uniform) and loops with constant bounds (`MAX_`).
+fn assert_samples_in_uniform_control_flow(
+    file: &str,
+    entry: &str,
+    end: &str,
+    call: &str,
+    uniform_prefix: &str,
+) {
+    let source = read_shader(file);
+    let lines: Vec<&str> = code_lines(&source).collect();
+    let find = |needle: &str| {
+        lines
+            .iter()
+            .position(|line| line.contains(needle))
+            .unwrap_or_else(|| panic!("{file} has no line with {needle:?}"))
+    };
+    let (start, stop) = (find(entry), find(end));
+    for (i, line) in lines.iter().enumerate() {
+        if line.contains(call) {
+            assert!(
+                (start..stop).contains(&i),
+                "{file}:{}: {call} must come before {end:?} in the fragment entry point, where \
+                 control flow is still uniform",
+                i + 1
+            );
+        }
+    }
+    for (i, line) in lines[start..stop].iter().enumerate() {
+        if let Some(condition) = line
+            .strip_prefix("if (")
+            .or_else(|| line.strip_prefix("} else if ("))
+        {
+            assert!(
+                condition.starts_with(uniform_prefix),
+                "{file}:{}: a branch before the texture samples must depend on uniforms only",
+                start + i + 1
+            );
+        }
+        if line.starts_with("for ") || line.starts_with("while ") || line.starts_with("loop") {
+            assert!(
+                line.contains("MAX_"),
+                "{file}:{}: only constant loops here",
+                start + i + 1
+            );
+        }
+    }
+}
+
+/// naga does not enforce WGSL's uniformity rule for derivatives in fragment shaders, but
+/// browsers (Tint) reject a textureSample in non-uniform control flow, and in GLSL its mip
+/// level would be undefined. So all samples come first, under uniform conditions only.
+#[test]
+fn textures_are_sampled_in_uniform_control_flow() {
+    assert_samples_in_uniform_control_flow(
+        "paintbake.wgsl",
+        "fn fs_main(",
+        "shadeValue(input.",
+        "textureSample",
+        "params.",
+    );
+    assert_samples_in_uniform_control_flow(
+        "paintbake.frag",
+        "void main()",
+        "shadeValue(v_",
+        "texture(",
+        "u_",
+    );
+}
+
 #[test]
 fn glsl_compiles_and_links_as_es_300() {
     for name in ["paintbake.vert", "paintbake.frag"] {
