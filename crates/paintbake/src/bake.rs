@@ -144,6 +144,28 @@ fn mask_weight(images: &PaintingImages, sight: &Sight, grid: (u32, u32), max_ang
     }
 }
 
+/// An atlas with `value(i)` at texel i where it is defined, filled from the defined texels
+/// outwards over uncovered surface texels and the whole gutter, so filtering never shows
+/// holes; `fallback` where nothing at all was defined.
+fn filled_atlas(
+    texels: &TexelGeometry,
+    fallback: Vec4,
+    value: impl Fn(usize) -> Option<Vec4>,
+) -> Vec<Vec4> {
+    let resolution = texels.resolution as usize;
+    let mut atlas = vec![fallback; resolution * resolution];
+    let mut filled = vec![false; resolution * resolution];
+    for (i, t) in texels.texels.iter().enumerate() {
+        if let Some(v) = value(i) {
+            let at = t.y as usize * resolution + t.x as usize;
+            atlas[at] = v;
+            filled[at] = true;
+        }
+    }
+    dilate(&mut atlas, &mut filled, resolution, resolution, None);
+    atlas
+}
+
 /// The union D of the base paintings' shade values, sorted.
 pub fn shade_levels(paintings: &[PaintingInput]) -> Vec<f32> {
     let mut levels: Vec<f32> = paintings
@@ -270,32 +292,10 @@ pub fn bake(
         .iter()
         .enumerate()
         .map(|(level, &shade)| {
-            let mut atlas = vec![Vec4::ZERO; size];
-            let mut filled = vec![false; size];
-            for (i, t) in texels.texels.iter().enumerate() {
-                let at = (t.y * resolution + t.x) as usize;
+            let atlas = filled_atlas(texels, Vec3::splat(0.5).extend(1.0), |i| {
                 let sum = sums[i * level_count + level];
-                if sum.w > options.min_weight {
-                    atlas[at] = (sum.truncate() / sum.w).extend(1.0);
-                    filled[at] = true;
-                }
-            }
-            // Uncovered surface texels and the gutter, filled from covered neighbours.
-            dilate(
-                &mut atlas,
-                &mut filled,
-                resolution as usize,
-                resolution as usize,
-                None,
-            );
-            if filled.iter().any(|f| !f) {
-                // Nothing was covered at all: a flat mid grey is better than black holes.
-                for (v, f) in atlas.iter_mut().zip(&filled) {
-                    if !f {
-                        *v = Vec3::splat(0.5).extend(1.0);
-                    }
-                }
-            }
+                (sum.w > options.min_weight).then(|| (sum.truncate() / sum.w).extend(1.0))
+            });
             ShadeAtlas {
                 shade,
                 texels: atlas,
@@ -304,22 +304,10 @@ pub fn bake(
         .collect();
 
     let shininess = with_shininess.then(|| {
-        let mut atlas = vec![Vec4::splat(default_shininess); size];
-        let mut filled = vec![false; size];
-        for (t, sum) in texels.texels.iter().zip(&shininess_sums) {
-            if sum.y > options.min_weight {
-                let at = (t.y * resolution + t.x) as usize;
-                atlas[at] = Vec4::splat(sum.x / sum.y);
-                filled[at] = true;
-            }
-        }
-        dilate(
-            &mut atlas,
-            &mut filled,
-            resolution as usize,
-            resolution as usize,
-            None,
-        );
+        let atlas = filled_atlas(texels, Vec4::splat(default_shininess), |i| {
+            let sum = shininess_sums[i];
+            (sum.y > options.min_weight).then(|| Vec4::splat(sum.x / sum.y))
+        });
         atlas.iter().map(|v| v.x).collect()
     });
 

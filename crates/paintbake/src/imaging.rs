@@ -134,35 +134,11 @@ impl LinearImage {
         })
     }
 
-    /// Bilinear sample at normalised coordinates `uv` ((0,0) top-left corner), with edge
-    /// clamping. Pixel centres are at (i + 0.5)/width.
+    /// The four pixels bilinear filtering reads at normalised coordinates `uv` ((0,0) the
+    /// top-left corner; pixel centres at (i + 0.5)/width), with their weights, clamped to
+    /// the edge; in the order top-left, top-right, bottom-left, bottom-right.
     #[inline]
-    pub fn sample_bilinear(&self, uv: Vec2) -> Vec4 {
-        let x = uv.x * self.width as f32 - 0.5;
-        let y = uv.y * self.height as f32 - 0.5;
-        let x0f = x.floor();
-        let y0f = y.floor();
-        let fx = x - x0f;
-        let fy = y - y0f;
-        let max_x = self.width as i32 - 1;
-        let max_y = self.height as i32 - 1;
-        let x0 = (x0f as i32).clamp(0, max_x) as u32;
-        let x1 = (x0f as i32 + 1).clamp(0, max_x) as u32;
-        let y0 = (y0f as i32).clamp(0, max_y) as u32;
-        let y1 = (y0f as i32 + 1).clamp(0, max_y) as u32;
-        let top = self.get(x0, y0).lerp(self.get(x1, y0), fx);
-        let bottom = self.get(x0, y1).lerp(self.get(x1, y1), fx);
-        top.lerp(bottom, fy)
-    }
-
-    /// Bilinear sample using only the taps whose bit is set in `taps` (bit 0 top-left, 1
-    /// top-right, 2 bottom-left, 3 bottom-right), renormalised over their weights. With
-    /// all four bits it equals [`LinearImage::sample_bilinear`]; with none it is zero.
-    #[inline]
-    pub fn sample_bilinear_taps(&self, uv: Vec2, taps: u8) -> Vec4 {
-        if taps == 0b1111 {
-            return self.sample_bilinear(uv);
-        }
+    fn bilinear_taps(&self, uv: Vec2) -> [(u32, u32, f32); 4] {
         let x = uv.x * self.width as f32 - 0.5;
         let y = uv.y * self.height as f32 - 0.5;
         let (x0f, y0f) = (x.floor(), y.floor());
@@ -173,17 +149,33 @@ impl LinearImage {
         let x1 = (x0f as i32 + 1).clamp(0, max_x) as u32;
         let y0 = (y0f as i32).clamp(0, max_y) as u32;
         let y1 = (y0f as i32 + 1).clamp(0, max_y) as u32;
-        let corners = [
+        [
             (x0, y0, (1.0 - fx) * (1.0 - fy)),
             (x1, y0, fx * (1.0 - fy)),
             (x0, y1, (1.0 - fx) * fy),
             (x1, y1, fx * fy),
-        ];
+        ]
+    }
+
+    /// Bilinear sample at normalised coordinates `uv`, with edge clamping.
+    #[inline]
+    pub fn sample_bilinear(&self, uv: Vec2) -> Vec4 {
+        self.bilinear_taps(uv)
+            .iter()
+            .map(|&(x, y, w)| self.get(x, y) * w)
+            .sum()
+    }
+
+    /// Bilinear sample using only the taps whose bit is set in `taps` (bit 0 top-left, 1
+    /// top-right, 2 bottom-left, 3 bottom-right), renormalised over their weights. With
+    /// all four bits it equals [`LinearImage::sample_bilinear`]; with none it is zero.
+    #[inline]
+    pub fn sample_bilinear_taps(&self, uv: Vec2, taps: u8) -> Vec4 {
         let mut sum = Vec4::ZERO;
         let mut weight = 0.0;
-        for (bit, (px, py, w)) in corners.into_iter().enumerate() {
+        for (bit, (x, y, w)) in self.bilinear_taps(uv).into_iter().enumerate() {
             if taps & (1 << bit) != 0 {
-                sum += self.get(px, py) * w;
+                sum += self.get(x, y) * w;
                 weight += w;
             }
         }

@@ -7,13 +7,14 @@
 //!
 //! Two unwrappers share one contract here:
 //!
-//! - [`xatlas_unwrap`], the default, runs the C++ xatlas that the `xatlas-rs` crate
-//!   compiles. That crate's own Rust bindings carry Windows (MSVC) symbol names and do not
-//!   link on Linux, so the calls go through our own declarations in [`xatlas_ffi`], which
-//!   use the Itanium names of the same static library.
-//! - [`uvunwrap_unwrap`] runs the pure-Rust `uvunwrap` crate. It exists for the
-//!   comparison in `examples/unwrap_compare.rs` (figures and decision in
-//!   `docs/uv-unwrapping.md`) and as a fallback should the C++ build ever be a problem.
+//! - [`xatlas_unwrap`], the generator the SPEC names, runs the C++ xatlas that the
+//!   `xatlas-rs` crate compiles. That crate's own Rust bindings carry Windows (MSVC)
+//!   symbol names and do not link on Linux, so the calls go through our own declarations
+//!   in [`xatlas_ffi`], which use the Itanium names of the same static library.
+//! - [`uvunwrap_unwrap`] runs the pure-Rust `uvunwrap` crate. In the comparison of
+//!   `examples/unwrap_compare.rs` it was 8 to 700 times faster than this (2019) xatlas and
+//!   used the page better; the figures, and the SPEC change that making it the default
+//!   would need, are in `docs/uv-unwrapping.md`.
 //!
 //! The contract of both, checked by the tests below:
 //!
@@ -301,7 +302,8 @@ pub fn uvunwrap_unwrap(
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct AtlasMeasurement {
     /// Charts found: groups of non-degenerate triangles connected through shared output
-    /// vertices (both unwrappers give every chart its own vertices).
+    /// vertices, or through vertices at the same UV and 3D position (both unwrappers give
+    /// every chart its own vertices).
     pub charts: usize,
     /// Summed UV area of all triangles, as a fraction of the atlas.
     pub covered: f32,
@@ -657,9 +659,9 @@ fn silence_xatlas() {
 /// xatlas has two packing modes. With a fixed `resolution` it fills pages of exactly that
 /// size and silently opens more pages when its density guess (75% utilisation, ignoring
 /// padding) is too high, which it usually is. Without one it packs a single atlas that
-/// grows as needed, and that mode is also two to three times faster per packing, because
-/// it places each chart among the few positions next to the current extent. So the
-/// growing mode is used, and the texel density is searched until the grown atlas just
+/// grows as needed, and that mode was also two to three times faster per packing in our
+/// measurements (in fixed-page mode, a chart that does not fit a full page first spends
+/// all its placement attempts there). So the growing mode is used, and the texel density is searched until the grown atlas just
 /// fits the page: the atlas extent is proportional to the density, so each round aims
 /// the density at the page edge, and once a fitting and an overflowing density are known
 /// the interval is narrowed until they are within [`DENSITY_TOLERANCE`]. PackCharts
