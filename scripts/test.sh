@@ -38,8 +38,20 @@ fi
 # packages are already in npm's cache.
 npm ci --prefix tools/gltf-validator --no-audit --no-fund
 
-# --- Further test tools go here (later issues: chromium for the viewer tests, ---
-# --- glslang-tools for the shader tests), each installed with apt_install.     ---
+# --- glslangValidator checks the GLSL ES runtime shaders (tests/shaders.rs). ---
+if ! command -v glslangValidator >/dev/null 2>&1; then
+    log "installing glslang-tools"
+    apt_install glslang-tools
+fi
+
+# --- chromium: browser_parity renders the runtime shader through the three.js plugin in
+# --- headless Chromium (SwiftShader WebGL2) and compares it with `paintbake render`. ---
+if [ ! -x /usr/bin/chromium ]; then
+    log "installing chromium"
+    apt_install chromium
+fi
+# three.js and playwright-core for the viewer and the parity test, pinned by the lock.
+npm ci --prefix tools/viewer --no-audit --no-fund
 
 # Release, because the bake tests are compute-heavy. exec hands cargo's exit code back to
 # the caller unchanged.

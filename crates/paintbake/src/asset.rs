@@ -155,8 +155,9 @@ impl BakedAsset {
 }
 
 /// The KHR_lights_punctual lights placed by the default scene's nodes, with paintbake's
-/// exact terms from their `extras` when present (else KHR's colour × intensity and
-/// physical inverse-square falloff).
+/// exact terms from their `extras` when present. Lights from other tools get colour ×
+/// intensity for I_d and I_s and no distance falloff (c0 = 1): KHR's physical inverse-square
+/// law in candela has no meaning for shade values, and the runtime plugin does the same.
 fn read_lights(gltf: &gltf::Gltf) -> Vec<Light> {
     let Some(scene) = gltf.default_scene().or_else(|| gltf.scenes().next()) else {
         return Vec::new();
@@ -194,7 +195,7 @@ fn read_lights(gltf: &gltf::Gltf) -> Vec<Light> {
                     direction,
                     diffuse: extras.as_ref().map_or(colour, |e| e.diffuse.into()),
                     specular: extras.as_ref().map_or(colour, |e| e.specular.into()),
-                    attenuation: extras.as_ref().map_or([0.0, 0.0, 1.0], |e| e.attenuation),
+                    attenuation: extras.as_ref().map_or([1.0, 0.0, 0.0], |e| e.attenuation),
                 },
             ));
         }

@@ -464,4 +464,49 @@ mod tests {
             Destroy(atlas);
         }
     }
+
+    /// `Generate` is not used by `unwrap.rs` (it packs separately), so it is called here
+    /// once to prove its link name, on a unit quad.
+    #[test]
+    fn generate_unwraps_a_quad() {
+        let positions: [[f32; 3]; 4] = [[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]];
+        let indices: [u32; 6] = [0, 1, 2, 0, 2, 3];
+        let decl = MeshDecl {
+            vertexCount: 4,
+            vertexPositionData: positions.as_ptr().cast(),
+            vertexPositionStride: 12,
+            indexCount: 6,
+            indexData: indices.as_ptr().cast(),
+            indexFormat: INDEX_FORMAT_UINT32,
+            ..Default::default()
+        };
+        unsafe {
+            SetPrint(None, false);
+            let atlas = Create();
+            assert_eq!(AddMesh(atlas, &decl), ADD_MESH_SUCCESS);
+            let pack = PackOptions {
+                resolution: 64,
+                ..Default::default()
+            };
+            Generate(
+                atlas,
+                ChartOptions::default(),
+                None,
+                pack,
+                None,
+                std::ptr::null_mut(),
+            );
+            let a = *atlas;
+            assert_eq!((a.meshCount, a.chartCount, a.atlasCount), (1, 1, 1));
+            let mesh = *a.meshes;
+            assert_eq!(mesh.indexCount, 6);
+            let vertices = std::slice::from_raw_parts(mesh.vertexArray, mesh.vertexCount as usize);
+            for v in vertices {
+                assert_eq!(v.atlasIndex, 0);
+                assert!(v.uv.iter().all(|&t| (0.0..=64.0).contains(&t)));
+                assert!(v.xref < 4);
+            }
+            Destroy(atlas);
+        }
+    }
 }
