@@ -75,45 +75,7 @@ enum Command {
     /// Lights come from the file unless --light is given (then only those); with none at
     /// all, one white directional key light. The camera is --eye/--at, a painting's camera
     /// (--camera NAME), or a framing camera turned by --orbit degrees.
-    Render {
-        input: PathBuf,
-        #[arg(short, long)]
-        output: PathBuf,
-        /// Image size, WxH.
-        #[arg(long, default_value = "800x600", value_parser = parse_size)]
-        size: (u32, u32),
-        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
-        eye: Option<glam::Vec3>,
-        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
-        at: Option<glam::Vec3>,
-        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true, default_value = "0,1,0")]
-        up: glam::Vec3,
-        /// Vertical field of view, degrees.
-        #[arg(long, default_value_t = 30.0)]
-        fov: f32,
-        /// Look through the painting camera of this name (stored in the .glb).
-        #[arg(long)]
-        camera: Option<String>,
-        /// Turn the framing camera this many degrees around the vertical axis.
-        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-        orbit: f32,
-        /// point:X,Y,Z[:R,G,B] | directional:X,Y,Z[:R,G,B] (the way it travels) |
-        /// spot:X,Y,Z[:R,G,B] (aimed at the object, cone 20/30 degrees). Repeatable.
-        #[arg(long, value_parser = parse_light, allow_hyphen_values = true)]
-        light: Vec<paintbake::shading::Light>,
-        /// I_a; defaults to the file's ambient.
-        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
-        ambient: Option<glam::Vec3>,
-        /// Samples per pixel (rounded up to a square).
-        #[arg(long, default_value_t = 4)]
-        spp: u32,
-        /// Background colour (linear RGB).
-        #[arg(long, value_parser = parse_vec3, default_value = "0.05,0.05,0.05")]
-        background: glam::Vec3,
-        /// Also write the shade value s as a grey image (the paper's intensity values).
-        #[arg(long, value_name = "PNG")]
-        shade_image: Option<PathBuf>,
-    },
+    Render(RenderArgs),
     /// Serve a local page showing a baked .glb (orbit camera, light controls, shade-value
     /// and coverage views); prints http://127.0.0.1:PORT/ when ready.
     View {
@@ -245,38 +207,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 ExitCode::from(1)
             })
         }
-        Command::Render {
-            input,
-            output,
-            size,
-            eye,
-            at,
-            up,
-            fov,
-            camera,
-            orbit,
-            light,
-            ambient,
-            spp,
-            background,
-            shade_image,
-        } => {
-            render(RenderArgs {
-                input,
-                output,
-                size,
-                eye,
-                at,
-                up,
-                fov,
-                camera,
-                orbit,
-                lights: light,
-                ambient,
-                spp,
-                background,
-                shade_image,
-            })?;
+        Command::Render(args) => {
+            render(args)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::View {
@@ -370,20 +302,44 @@ fn bake_and_print(scene: &Path, output: &Path, options: &JobOptions) -> anyhow::
     Ok(())
 }
 
+#[derive(clap::Args)]
 struct RenderArgs {
     input: PathBuf,
+    #[arg(short, long)]
     output: PathBuf,
+    /// Image size, WxH.
+    #[arg(long, default_value = "800x600", value_parser = parse_size)]
     size: (u32, u32),
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     eye: Option<glam::Vec3>,
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     at: Option<glam::Vec3>,
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true, default_value = "0,1,0")]
     up: glam::Vec3,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = 30.0)]
     fov: f32,
+    /// Look through the painting camera of this name (stored in the .glb).
+    #[arg(long)]
     camera: Option<String>,
+    /// Turn the framing camera this many degrees around the vertical axis.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     orbit: f32,
+    /// point:X,Y,Z[:R,G,B] | directional:X,Y,Z[:R,G,B] (the way it travels) |
+    /// spot:X,Y,Z[:R,G,B] (aimed at the object, cone 20/30 degrees). Repeatable.
+    #[arg(long = "light", value_parser = parse_light, allow_hyphen_values = true)]
     lights: Vec<paintbake::shading::Light>,
+    /// I_a; defaults to the file's ambient.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     ambient: Option<glam::Vec3>,
+    /// Samples per pixel (rounded up to a square).
+    #[arg(long, default_value_t = 4)]
     spp: u32,
+    /// Background colour (linear RGB).
+    #[arg(long, value_parser = parse_vec3, default_value = "0.05,0.05,0.05")]
     background: glam::Vec3,
+    /// Also write the shade value s as a grey image (the paper's intensity values).
+    #[arg(long, value_name = "PNG")]
     shade_image: Option<PathBuf>,
 }
 

@@ -158,6 +158,18 @@ fn expected(
     })
 }
 
+/// The camera every comparison renders from: +Z, two radii away, looking at the sphere.
+fn front_camera() -> Camera {
+    Camera::new(
+        Vec3::new(0.0, 0.0, 2.0),
+        Vec3::ZERO,
+        Vec3::Y,
+        Projection::Perspective { fov_y: 0.6 },
+        1.0,
+    )
+    .unwrap()
+}
+
 /// Renders the asset from +Z and returns (mean, 99th percentile) absolute error over the
 /// pixels where the closed form applies, and how many there were.
 fn compare(glb: &Path, blend: BlendMode) -> (f32, f32, usize) {
@@ -167,14 +179,7 @@ fn compare(glb: &Path, blend: BlendMode) -> (f32, f32, usize) {
 fn compare_with_exponent(glb: &Path, blend: BlendMode, exponent: f32) -> (f32, f32, usize) {
     let asset = BakedAsset::load(glb).expect("the .glb reads back");
     let bvh = SceneBvh::build(&asset.geometry, Default::default());
-    let camera = Camera::new(
-        Vec3::new(0.0, 0.0, 2.0),
-        Vec3::ZERO,
-        Vec3::Y,
-        Projection::Perspective { fov_y: 0.6 },
-        1.0,
-    )
-    .unwrap();
+    let camera = front_camera();
     let (w, h) = (96, 96);
     let settings = RenderSettings {
         width: w,
@@ -304,14 +309,7 @@ fn luminance_mode_uses_one_weight_for_all_channels() {
     );
     // The per-channel closed form is far from this render: the modes really differ.
     let asset = BakedAsset::load(&glb).unwrap();
-    let camera = Camera::new(
-        Vec3::new(0.0, 0.0, 2.0),
-        Vec3::ZERO,
-        Vec3::Y,
-        Projection::Perspective { fov_y: 0.6 },
-        1.0,
-    )
-    .unwrap();
+    let camera = front_camera();
     let centre = Vec2::splat(0.5);
     let per_channel = expected(
         &camera,
