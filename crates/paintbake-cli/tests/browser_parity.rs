@@ -6,10 +6,15 @@
 //! Needs node, Debian's chromium and `npm ci --prefix tools/viewer`, which ./scripts/test.sh
 //! installs. Without them this test fails (it never skips), naming that script.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use paintbake::demo::{DemoOptions, write_demo};
+use support::{scratch_dir, test_output_root, workspace_root};
+
+// The library's integration-test helpers (test output folders, the workspace root).
+#[path = "../../paintbake/tests/support/mod.rs"]
+mod support;
 
 const WIDTH: u32 = 256;
 const HEIGHT: u32 = 256;
@@ -20,36 +25,6 @@ const LIGHT_DIR: &str = "-0.5,-0.6,-0.6";
 /// Per channel, over the object's pixels, in 8-bit sRGB steps.
 const MAX_MEAN: f64 = 2.0;
 const MAX_P99: u8 = 8;
-
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .ancestors()
-        .nth(2)
-        .expect("the crate lies two levels below the workspace root")
-        .to_path_buf()
-}
-
-fn test_output_root() -> PathBuf {
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .map(|t| {
-            if t.is_absolute() {
-                t
-            } else {
-                workspace_root().join(t)
-            }
-        })
-        .unwrap_or_else(|| workspace_root().join("target"));
-    target.join("test-output")
-}
-
-fn scratch_dir(name: &str) -> PathBuf {
-    let dir = test_output_root().join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir)
-        .unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
-    dir
-}
 
 /// Panics, naming ./scripts/test.sh, when a tool the test needs is missing.
 fn require_tools(viewer: &Path) -> String {
