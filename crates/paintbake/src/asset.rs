@@ -36,6 +36,9 @@ pub struct BakedAsset {
     pub shininess_factor: f32,
     /// The shininess atlas (exponent = 255 × red), when the asset has one.
     pub shininess: Option<MipChain>,
+    /// The material's `normalTexture` (tangent-space, linear), when it has one; the
+    /// geometry then carries tangents.
+    pub normal_map: Option<MipChain>,
     pub lighting: Lighting,
     pub cameras: Vec<NamedCamera>,
 }
@@ -45,7 +48,7 @@ impl BakedAsset {
     pub fn load(path: &Path) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         let mut read = file_reader(path);
-        let (mesh, _) = from_bytes(&bytes, path, &mut read)?;
+        let (mut mesh, _) = from_bytes(&bytes, path, &mut read)?;
         let error = |message: String| Error::Mesh {
             file: path.to_path_buf(),
             message,
@@ -123,6 +126,26 @@ impl BakedAsset {
             None => None,
         };
 
+        let normal_map = match material.normal_texture() {
+            Some(info) => {
+                let (bytes, name) = image_bytes(info.texture().index() as u64)?;
+                Some(MipChain::new(LinearImage::decode(
+                    &bytes,
+                    &path.join(&name),
+                    Encoding::Linear,
+                )?))
+            }
+            None => None,
+        };
+        if normal_map.is_some() {
+            // glTF: without TANGENT, clients compute MikkTSpace tangents themselves.
+            for part in &mut mesh.parts {
+                if part.tangents.is_none() {
+                    crate::mesh::tangents::generate(part);
+                }
+            }
+        }
+
         let extras: AssetExtras = gltf
             .document
             .as_json()
@@ -140,6 +163,7 @@ impl BakedAsset {
             blend,
             shininess_factor,
             shininess,
+            normal_map,
             lighting: Lighting {
                 ambient: extras.ambient.into(),
                 lights,

@@ -38,6 +38,9 @@ pub struct BakeOptions {
     /// Weight below which a texel counts as uncovered (default 1e-4: a texel seen only at
     /// α within 0.01% of α_m is not trusted).
     pub min_weight: f32,
+    /// Scene units of height for a bump value of 1 (default 0.01, from
+    /// `shading.bump_depth`).
+    pub bump_depth: f32,
 }
 
 impl Default for BakeOptions {
@@ -47,6 +50,7 @@ impl Default for BakeOptions {
             bvh: BvhPreset::MediumBuild,
             shininess: 32.0,
             min_weight: 1e-4,
+            bump_depth: 0.01,
         }
     }
 }
@@ -112,6 +116,12 @@ pub struct Baked {
     /// The shininess atlas, exponent / 255 per texel, when a painting has a shininess
     /// image (paintings without one contribute the default exponent).
     pub shininess: Option<Vec<f32>>,
+    /// The blended bump heights (bump image values, 0..1) when a painting has a bump
+    /// image; only paintings with one contribute.
+    pub height: Option<Vec<f32>>,
+    /// The tangent-space normal map derived from `height` ([`crate::bump`]): unit vectors
+    /// in the frame of the geometry's tangents, encoded as `0.5 + 0.5 × n` in RGB.
+    pub normals: Option<Vec<Vec4>>,
     /// Per atlas texel: the summed painting weight Σ m_j (0 where nothing covers it).
     pub weight: Vec<f32>,
     /// Per atlas texel: whether a painting covers it (surface texels only).
@@ -147,7 +157,7 @@ fn mask_weight(images: &PaintingImages, sight: &Sight, grid: (u32, u32), max_ang
 /// An atlas with `value(i)` at texel i where it is defined, filled from the defined texels
 /// outwards over uncovered surface texels and the whole gutter, so filtering never shows
 /// holes; `fallback` where nothing at all was defined.
-fn filled_atlas(
+pub(crate) fn filled_atlas(
     texels: &TexelGeometry,
     fallback: Vec4,
     value: impl Fn(usize) -> Option<Vec4>,
@@ -164,6 +174,44 @@ fn filled_atlas(
     }
     dilate(&mut atlas, &mut filled, resolution, resolution, None);
     atlas
+}
+
+/// Adds one painting's weighted samples of a scalar image to `sums` (Σ m × value, Σ m per
+/// texel); `value` returns `None` where the painting says nothing.
+fn accumulate_scalar(
+    sums: &mut [glam::Vec2],
+    seen: &[Option<Sight>],
+    painting: &PaintingInput,
+    max_angle: f32,
+    value: impl Fn(&Sight) -> Option<f32> + Sync,
+) {
+    let grid = (painting.view.width, painting.view.height);
+    sums.par_iter_mut()
+        .zip(seen.par_iter())
+        .for_each(|(sum, sight)| {
+            let Some(sight) = sight else { return };
+            let mask = mask_weight(painting.images, sight, grid, max_angle);
+            if mask > 0.0
+                && let Some(v) = value(sight)
+            {
+                *sum += glam::Vec2::new(mask * v, mask);
+            }
+        });
+}
+
+/// The normalised atlas of scalar sums, filled outwards from covered texels; `fallback`
+/// where nothing covers the atlas at all.
+fn scalar_atlas(
+    texels: &TexelGeometry,
+    sums: &[glam::Vec2],
+    fallback: f32,
+    min_weight: f32,
+) -> Vec<f32> {
+    let atlas = filled_atlas(texels, Vec4::splat(fallback), |i| {
+        let sum = sums[i];
+        (sum.y > min_weight).then(|| Vec4::splat(sum.x / sum.y))
+    });
+    atlas.iter().map(|v| v.x).collect()
 }
 
 /// The union D of the base paintings' shade values, sorted.
@@ -199,6 +247,14 @@ pub fn bake(
         .any(|p| p.kind == PaintingKind::Base && p.images.shininess.is_some());
     // Per texel: Σ m × exponent/255 and Σ m, only when some painting has shininess.
     let mut shininess_sums = if with_shininess {
+        vec![glam::Vec2::ZERO; n]
+    } else {
+        Vec::new()
+    };
+    let with_bump = paintings
+        .iter()
+        .any(|p| p.kind == PaintingKind::Base && p.images.bump.is_some());
+    let mut height_sums = if with_bump {
         vec![glam::Vec2::ZERO; n]
     } else {
         Vec::new()
@@ -243,20 +299,21 @@ pub fn bake(
             })
             .sum();
         if with_shininess {
-            shininess_sums
-                .par_iter_mut()
-                .zip(seen.par_iter())
-                .for_each(|(sum, sight)| {
-                    let Some(sight) = sight else { return };
-                    let mask = mask_weight(images, sight, grid, max_angle);
-                    if mask > 0.0 {
-                        let value = images
-                            .shininess
-                            .as_ref()
-                            .map_or(default_shininess, |s| sample_for(s, sight, grid).x);
-                        *sum += glam::Vec2::new(mask * value, mask);
-                    }
-                });
+            // Paintings without a shininess image contribute the default exponent.
+            accumulate_scalar(&mut shininess_sums, &seen, painting, max_angle, |sight| {
+                Some(
+                    images
+                        .shininess
+                        .as_ref()
+                        .map_or(default_shininess, |s| sample_for(s, sight, grid).x),
+                )
+            });
+        }
+        if let Some(bump) = &images.bump {
+            // Only paintings with a bump image say anything about height.
+            accumulate_scalar(&mut height_sums, &seen, painting, max_angle, |sight| {
+                Some(sample_for(bump, sight, grid).x)
+            });
         }
         painting_stats.push(PaintingStats {
             name: painting.name.to_string(),
@@ -304,18 +361,25 @@ pub fn bake(
         .collect();
 
     let shininess = with_shininess.then(|| {
-        let atlas = filled_atlas(texels, Vec4::splat(default_shininess), |i| {
-            let sum = shininess_sums[i];
-            (sum.y > options.min_weight).then(|| Vec4::splat(sum.x / sum.y))
-        });
-        atlas.iter().map(|v| v.x).collect()
+        scalar_atlas(
+            texels,
+            &shininess_sums,
+            default_shininess,
+            options.min_weight,
+        )
     });
+    let height = with_bump.then(|| scalar_atlas(texels, &height_sums, 0.0, options.min_weight));
+    let normals = height
+        .as_ref()
+        .map(|height| crate::bump::normal_map(geometry, texels, height, options.bump_depth));
 
     let surface = covered_count + uncovered;
     Baked {
         resolution,
         levels,
         shininess,
+        height,
+        normals,
         weight: atlas_weight,
         covered,
         stats: BakeStats {

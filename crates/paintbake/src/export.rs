@@ -89,6 +89,15 @@ pub fn encode_png_srgb(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u
     encode_png(&rgb, width, height, image::ExtendedColorType::Rgb8)
 }
 
+/// Encodes linear data in [0,1] (normal maps) as an 8-bit RGB PNG without the sRGB curve.
+pub fn encode_png_linear(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
+    let rgb: Vec<u8> = texels
+        .iter()
+        .flat_map(|t| [t.x, t.y, t.z].map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8))
+        .collect();
+    encode_png(&rgb, width, height, image::ExtendedColorType::Rgb8)
+}
+
 /// Encodes single-channel linear values in [0,1] as an 8-bit grey PNG (no sRGB curve).
 pub fn encode_png_grey(values: &[f32], width: u32, height: u32) -> Result<Vec<u8>> {
     let grey: Vec<u8> = values
@@ -143,7 +152,8 @@ pub fn coverage_values(baked: &Baked) -> Vec<f32> {
 }
 
 /// Builds the asset. Images are given as PNG bytes in texture order: index 0 is the
-/// highest shade level, then the other levels from the lowest up, then coverage.
+/// highest shade level, then the other levels from the lowest up, then coverage, then the
+/// shininess and normal maps when the bake has them.
 pub fn build(
     mesh: &Mesh,
     baked: &Baked,
@@ -171,6 +181,13 @@ pub fn build(
         }
         None => None,
     };
+    let normal_texture = match &baked.normals {
+        Some(normals) => {
+            pngs.push(encode_png_linear(normals, res, res)?);
+            Some(pngs.len() - 1)
+        }
+        None => None,
+    };
 
     let mut writer = BufferWriter::default();
     let (nodes, meshes) = write_nodes(mesh, &mut writer, Some(0))?;
@@ -185,7 +202,7 @@ pub fn build(
         // Exponent = 255 × red, linear data (docs/conventions.md).
         extension["shininessTexture"] = json!({ "index": index });
     }
-    let material = json!({
+    let mut material = json!({
         "name": "paintbake",
         "pbrMetallicRoughness": {
             "baseColorTexture": { "index": 0 },
@@ -194,6 +211,11 @@ pub fn build(
         },
         "extensions": { EXTENSION: extension }
     });
+    if let Some(index) = normal_texture {
+        // The core normal map, so plain viewers light the bumps too; its tangents are the
+        // primitives' TANGENT attributes (MikkTSpace).
+        material["normalTexture"] = json!({ "index": index });
+    }
     let textures: Vec<Value> = (0..pngs.len())
         .map(|i| json!({ "sampler": 0, "source": i }))
         .collect();
@@ -285,6 +307,9 @@ fn write_nodes(
                         )));
                     }
                     (None, None) => {}
+                }
+                if let Some(tangents) = &part.tangents {
+                    attributes.insert("TANGENT".into(), json!(writer.vec4(tangents)));
                 }
                 let indices = writer.indices(&part.indices, part.positions.len());
                 let mut primitive =
@@ -442,6 +467,11 @@ impl BufferWriter {
             (min.to_array().to_vec(), max.to_array().to_vec())
         });
         self.floats(&flat, values.len(), "VEC3", bounds)
+    }
+
+    fn vec4(&mut self, values: &[Vec4]) -> usize {
+        let flat: Vec<f32> = values.iter().flat_map(|v| v.to_array()).collect();
+        self.floats(&flat, values.len(), "VEC4", None)
     }
 
     fn vec2(&mut self, values: &[Vec2]) -> usize {

@@ -16,6 +16,7 @@ pub mod asset;
 pub mod atlas;
 pub mod bake;
 pub mod bench;
+pub mod bump;
 pub mod camera;
 pub mod demo;
 pub mod diff;

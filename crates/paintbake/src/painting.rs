@@ -24,6 +24,9 @@ pub struct PaintingImages {
     pub mask: Option<LinearImage>,
     /// The specular exponent image (red channel, linear: exponent = 255 × value), if any.
     pub shininess: Option<LinearImage>,
+    /// The bump (height) image (red channel, linear: height = `shading.bump_depth` ×
+    /// value), if any.
+    pub bump: Option<LinearImage>,
 }
 
 impl PaintingImages {
@@ -68,6 +71,11 @@ impl PaintingImages {
             .as_deref()
             .map(|m| read("shininess", m, Encoding::Linear))
             .transpose()?;
+        let bump = spec
+            .bump
+            .as_deref()
+            .map(|m| read("bump", m, Encoding::Linear))
+            .transpose()?;
 
         let (reference_file, reference) = (&spec.shades[0].image, &shades[0].1);
         let check = |field: String, file: &str, image: &LinearImage| -> Result<()> {
@@ -93,11 +101,15 @@ impl PaintingImages {
         if let (Some(file), Some(image)) = (&spec.shininess, &shininess) {
             check("shininess".into(), file, image)?;
         }
+        if let (Some(file), Some(image)) = (&spec.bump, &bump) {
+            check("bump".into(), file, image)?;
+        }
         shades.sort_by(|a, b| a.0.total_cmp(&b.0));
         Ok(PaintingImages {
             shades,
             mask,
             shininess,
+            bump,
         })
     }
 
@@ -108,6 +120,7 @@ impl PaintingImages {
             shades,
             mask,
             shininess: None,
+            bump: None,
         }
     }
 }

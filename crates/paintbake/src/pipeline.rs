@@ -154,22 +154,26 @@ pub fn bake_scene(
                 spec.name
             ));
         }
-        for (field, present) in [
-            ("bump", spec.bump.is_some()),
-            ("mips", !spec.mips.is_empty()),
-        ] {
-            if present {
-                warnings.push(format!(
-                    "painting '{}': {field} images are not baked yet; they were ignored",
-                    spec.name
-                ));
-            }
+        if !spec.mips.is_empty() {
+            warnings.push(format!(
+                "painting '{}': hand-painted mip levels are not baked yet; they were ignored",
+                spec.name
+            ));
         }
     }
-    if !scene.spec.lights.is_empty() || scene.spec.ambient.is_some() {
-        warnings.push(
-            "lights are not exported yet (KHR_lights_punctual comes with the renderer)".into(),
-        );
+
+    // A normal map needs tangents of the final atlas UVs (MikkTSpace, the glTF
+    // convention); without bump images no tangents are written at all.
+    let with_bump = scene
+        .spec
+        .paintings
+        .iter()
+        .any(|p| p.kind == crate::scene::PaintingKind::Base && p.bump.is_some());
+    for part in &mut mesh.parts {
+        part.tangents = None;
+        if with_bump {
+            crate::mesh::tangents::generate(part);
+        }
     }
 
     let geometry = mesh.world();
@@ -207,6 +211,7 @@ pub fn bake_scene(
     let mut bake_options = options.bake.clone();
     bake_options.max_angle_deg = scene.spec.shading.max_angle_deg;
     bake_options.shininess = scene.spec.shading.shininess;
+    bake_options.bump_depth = scene.spec.shading.bump_depth;
     progress.stage(
         "baking",
         inputs
@@ -287,6 +292,22 @@ pub fn bake_scene(
             files.push((
                 dir.join("shininess.png"),
                 export::encode_png_grey(shininess, res, res)?,
+            ));
+        }
+        if let Some(height) = &baked.height {
+            let height: Vec<glam::Vec4> = height
+                .iter()
+                .map(|&h| glam::Vec4::new(h, h, h, 1.0))
+                .collect();
+            files.push((
+                dir.join("height.exr"),
+                export::encode_exr(&height, res, res)?,
+            ));
+        }
+        if let Some(normals) = &baked.normals {
+            files.push((
+                dir.join("normal.png"),
+                export::encode_png_linear(normals, res, res)?,
             ));
         }
         let coverage = export::coverage_values(&baked);

@@ -84,25 +84,37 @@ pub fn render_view(
     }
 }
 
-/// The interpolated vertex normal of triangle `tri` at point `p` on it.
-pub fn shading_normal(geometry: &WorldGeometry, tri: u32, p: Vec3) -> Vec3 {
-    let [a, b, c] = geometry.triangles[tri as usize].map(|i| i as usize);
-    let (pa, pb, pc) = (
-        geometry.positions[a],
-        geometry.positions[b],
-        geometry.positions[c],
-    );
+/// The barycentric weights of `p` (on the plane of triangle `tri`) for its three
+/// vertices, or `None` for a triangle without area.
+fn barycentrics(geometry: &WorldGeometry, tri: u32, p: Vec3) -> Option<[f32; 3]> {
+    let [pa, pb, pc] = geometry.triangles[tri as usize].map(|i| geometry.positions[i as usize]);
     let n = (pb - pa).cross(pc - pa);
     let area = n.length_squared();
     if area == 0.0 {
-        return geometry.face_normals[tri as usize];
+        return None;
     }
     let wb = (p - pa).cross(pc - pa).dot(n) / area;
     let wc = (pb - pa).cross(p - pa).dot(n) / area;
-    let wa = 1.0 - wb - wc;
-    (geometry.normals[a] * wa + geometry.normals[b] * wb + geometry.normals[c] * wc)
+    Some([1.0 - wb - wc, wb, wc])
+}
+
+/// The interpolated vertex normal of triangle `tri` at point `p` on it.
+pub fn shading_normal(geometry: &WorldGeometry, tri: u32, p: Vec3) -> Vec3 {
+    let face = geometry.face_normals[tri as usize];
+    let Some(w) = barycentrics(geometry, tri, p) else {
+        return face;
+    };
+    let [a, b, c] = geometry.triangles[tri as usize].map(|i| geometry.normals[i as usize]);
+    (a * w[0] + b * w[1] + c * w[2])
         .try_normalize()
-        .unwrap_or(geometry.face_normals[tri as usize])
+        .unwrap_or(face)
+}
+
+/// The vertex tangents of `tri` interpolated at `p` (not normalised, like a varying).
+fn interpolate_tangent(geometry: &WorldGeometry, tri: u32, p: Vec3) -> Vec4 {
+    let [a, b, c] = geometry.triangles[tri as usize].map(|i| geometry.tangents[i as usize]);
+    let w = barycentrics(geometry, tri, p).unwrap_or([1.0, 0.0, 0.0]);
+    a * w[0] + b * w[1] + c * w[2]
 }
 
 /// How to render a baked asset.
@@ -162,9 +174,16 @@ pub fn render_asset(
                         continue;
                     };
                     let p = origin + direction * t;
-                    let n = shading_normal(geometry, tri, p);
+                    let mut n = shading_normal(geometry, tri, p);
                     let (atlas_uv, lod) =
                         atlas_lookup(geometry, tri, p, &settings.camera, uv, w, h, atlas_size);
+                    if let Some(normal_map) = &asset.normal_map {
+                        // The shader's TBN: interpolated tangent, B = w · cross(N, T).
+                        let tangent = interpolate_tangent(geometry, tri, p);
+                        let frame = crate::bump::frame_from(tangent, n);
+                        let texel = normal_map.sample(atlas_uv, lod).truncate();
+                        n = crate::bump::decode(frame, texel);
+                    }
                     samples.clear();
                     samples.extend(
                         asset

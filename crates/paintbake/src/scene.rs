@@ -86,9 +86,14 @@ pub struct ShadingSection {
     #[serde(default = "default_max_angle")]
     pub max_angle_deg: f32,
     /// The default specular exponent where no shininess image covers a texel; written as
-    /// the extension's `shininessFactor`. Not in SPEC's example; documented in docs/scene.md.
+    /// the extension's `shininessFactor`. Not in SPEC's example; documented in
+    /// docs/conventions.md.
     #[serde(default = "default_shininess")]
     pub shininess: f32,
+    /// How far, in scene units, a bump image value of 1 raises the surface above a value
+    /// of 0 (default 0.01). Bump images are heights; their slopes tilt the normal.
+    #[serde(default = "default_bump_depth")]
+    pub bump_depth: f32,
 }
 
 impl Default for ShadingSection {
@@ -97,6 +102,7 @@ impl Default for ShadingSection {
             blend: BlendMode::PerChannel,
             max_angle_deg: default_max_angle(),
             shininess: default_shininess(),
+            bump_depth: default_bump_depth(),
         }
     }
 }
@@ -220,6 +226,9 @@ fn default_max_angle() -> f32 {
 }
 fn default_shininess() -> f32 {
     32.0
+}
+fn default_bump_depth() -> f32 {
+    0.01
 }
 fn default_up() -> [f32; 3] {
     [0.0, 1.0, 0.0]
@@ -381,6 +390,14 @@ impl Scene {
                 None,
                 "shading.shininess".into(),
                 format!("{shininess} must be a finite number >= 0"),
+            ));
+        }
+        let bump_depth = spec.shading.bump_depth;
+        if !(bump_depth.is_finite() && bump_depth > 0.0) {
+            return Err(err(
+                None,
+                "shading.bump_depth".into(),
+                format!("{bump_depth} must be a finite number > 0"),
             ));
         }
         if !spec.paintings.iter().any(|p| p.kind == PaintingKind::Base) {

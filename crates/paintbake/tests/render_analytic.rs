@@ -96,6 +96,7 @@ fn bake_shiny_sphere(
             blend,
             max_angle_deg: 85.0,
             shininess: SHININESS,
+            ..Default::default()
         },
         paintings,
         lights,

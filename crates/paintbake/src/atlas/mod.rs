@@ -95,6 +95,8 @@ pub fn prepare(
             .collect();
         part.normals = out.xref.iter().map(|&i| part.normals[i as usize]).collect();
         part.uvs = Some(out.uvs);
+        // Tangents belong to the old UVs; the bake regenerates them when it needs them.
+        part.tangents = None;
         part.indices = out.indices;
     }
     Ok(AtlasReport {

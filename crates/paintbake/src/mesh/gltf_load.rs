@@ -8,7 +8,7 @@
 
 use std::path::{Component, Path};
 
-use glam::{Mat4, Vec2, Vec3};
+use glam::{Mat4, Vec2, Vec3, Vec4};
 use gltf::mesh::Mode;
 
 use super::{Mesh, MeshPart, MeshStats, Node, vertex_normals};
@@ -270,12 +270,28 @@ impl Loader<'_> {
             None => None,
         };
 
+        // Tangents are read (for baked assets with a normal map) but never trusted blindly:
+        // a count mismatch or non-finite values drop them, and the renderer then ignores
+        // the normal map rather than shading with garbage.
+        let tangents = match primitive.get(&gltf::Semantic::Tangents) {
+            Some(accessor) => {
+                self.check_accessor(&accessor, &label)?;
+                reader.read_tangents().and_then(|read| {
+                    let tangents: Vec<Vec4> = read.map(Vec4::from).collect();
+                    (tangents.len() == vertex_count && tangents.iter().all(|t| t.is_finite()))
+                        .then_some(tangents)
+                })
+            }
+            None => None,
+        };
+
         Ok(Some(MeshPart {
             node,
             label,
             positions,
             normals,
             uvs,
+            tangents,
             indices,
             world_from_local: world,
         }))

@@ -7,8 +7,9 @@
 //! [`crate::mesh::gltf_load`]; everything here is pure.
 
 pub mod gltf_load;
+pub mod tangents;
 
-use glam::{Mat3, Mat4, Vec2, Vec3};
+use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
 
 /// A node of the input scene, kept for export.
 #[derive(Clone, Debug)]
@@ -33,6 +34,10 @@ pub struct MeshPart {
     pub normals: Vec<Vec3>,
     /// TEXCOORD_0 when the input has it, or the generated atlas UVs after unwrapping.
     pub uvs: Option<Vec<Vec2>>,
+    /// Unit tangents (xyz, w = ±1 bitangent sign) in local space: MikkTSpace tangents of
+    /// the atlas UVs when the bake writes a normal map ([`tangents::generate`]), or
+    /// TANGENT when reading a baked asset back. `None` otherwise.
+    pub tangents: Option<Vec<Vec4>>,
     /// Triangle list, three indices per triangle.
     pub indices: Vec<u32>,
     /// World transform of the node (applied to positions; its inverse transpose to normals).
@@ -72,6 +77,9 @@ pub struct WorldGeometry {
     pub normals: Vec<Vec3>,
     /// Atlas UVs per vertex (empty when the mesh has none yet).
     pub uvs: Vec<Vec2>,
+    /// World-space tangents per vertex (xyz transformed like positions, w unchanged, as
+    /// the runtime shader does); empty unless every part has tangents.
+    pub tangents: Vec<Vec4>,
     /// Vertex indices per triangle.
     pub triangles: Vec<[u32; 3]>,
     /// Unit geometric normal per triangle (counter-clockwise front face), zero when degenerate.
@@ -103,6 +111,7 @@ impl Mesh {
                 positions,
                 normals,
                 uvs,
+                tangents: None,
                 indices,
                 world_from_local: Mat4::IDENTITY,
             }],
@@ -146,11 +155,13 @@ impl Mesh {
             positions: Vec::new(),
             normals: Vec::new(),
             uvs: Vec::new(),
+            tangents: Vec::new(),
             triangles: Vec::new(),
             face_normals: Vec::new(),
             triangle_part: Vec::new(),
         };
         let with_uvs = self.has_uvs();
+        let with_tangents = self.parts.iter().all(|p| p.tangents.is_some());
         for (part_index, part) in self.parts.iter().enumerate() {
             let base = geometry.positions.len() as u32;
             let m = part.world_from_local;
@@ -169,6 +180,15 @@ impl Mesh {
                 geometry
                     .uvs
                     .extend(part.uvs.as_ref().expect("checked by has_uvs"));
+            }
+            if with_tangents {
+                let model = Mat3::from_mat4(m);
+                geometry.tangents.extend(
+                    part.tangents
+                        .iter()
+                        .flatten()
+                        .map(|t| (model * t.truncate()).extend(t.w)),
+                );
             }
             for tri in part.indices.chunks_exact(3) {
                 let t = if mirrored {
