@@ -25,6 +25,26 @@ pub struct ShadeLevel {
     pub atlas: MipChain,
 }
 
+/// A view-dependent painting of the asset (the extension's `viewPaintings` entry).
+#[derive(Clone, Debug)]
+pub struct AssetView {
+    pub name: String,
+    pub eye: Vec3,
+    pub at: Vec3,
+    /// d_m and f of paper eq. 4; a viewer may change them to preview the fade.
+    pub cutoff: f32,
+    pub falloff: f32,
+    pub mask: MipChain,
+    /// Sorted by shade.
+    pub levels: Vec<ShadeLevel>,
+}
+
+impl AssetView {
+    pub fn shades(&self) -> Vec<f32> {
+        self.levels.iter().map(|l| l.shade).collect()
+    }
+}
+
 /// A baked asset as a viewer sees it.
 #[derive(Clone, Debug)]
 pub struct BakedAsset {
@@ -41,6 +61,8 @@ pub struct BakedAsset {
     pub normal_map: Option<MipChain>,
     pub lighting: Lighting,
     pub cameras: Vec<NamedCamera>,
+    /// View-dependent paintings, in file order.
+    pub views: Vec<AssetView>,
 }
 
 impl BakedAsset {
@@ -86,29 +108,62 @@ impl BakedAsset {
             }
         };
 
-        let mut levels = Vec::new();
-        for level in ext["shadeLevels"]
-            .as_array()
-            .ok_or_else(|| error("shadeLevels is missing".into()))?
-        {
-            let shade = level["shade"]
-                .as_f64()
-                .ok_or_else(|| error("a shade level lacks `shade`".into()))?
-                as f32;
-            let index = level["texture"]["index"]
+        let mut read_levels = |entries: &Value, what: &str| -> Result<Vec<ShadeLevel>> {
+            let mut levels = Vec::new();
+            for level in entries
+                .as_array()
+                .ok_or_else(|| error(format!("{what}: shadeLevels is missing")))?
+            {
+                let shade = level["shade"]
+                    .as_f64()
+                    .ok_or_else(|| error(format!("{what}: a shade level lacks `shade`")))?
+                    as f32;
+                let index = level["texture"]["index"].as_u64().ok_or_else(|| {
+                    error(format!("{what}: a shade level lacks `texture.index`"))
+                })?;
+                let (bytes, name) = image_bytes(index)?;
+                let image = LinearImage::decode(&bytes, &path.join(&name), Encoding::Srgb)?;
+                levels.push(ShadeLevel {
+                    shade,
+                    atlas: MipChain::new(image),
+                });
+            }
+            if levels.is_empty() {
+                return Err(error(format!("{what} has no shade levels")));
+            }
+            levels.sort_by(|a, b| a.shade.total_cmp(&b.shade));
+            Ok(levels)
+        };
+        let levels = read_levels(&ext["shadeLevels"], "the extension")?;
+        let mut view_specs = Vec::new();
+        for (k, view) in ext["viewPaintings"].as_array().into_iter().flatten().enumerate() {
+            let what = format!("viewPaintings[{k}]");
+            let vec3 = |field: &str| -> Result<Vec3> {
+                let v: Option<Vec<f32>> = serde_json::from_value(view[field].clone()).ok();
+                match v.as_deref() {
+                    Some(&[x, y, z]) => Ok(Vec3::new(x, y, z)),
+                    _ => Err(error(format!("{what}.{field} is not three numbers"))),
+                }
+            };
+            let number = |field: &str| -> Result<f32> {
+                view[field]
+                    .as_f64()
+                    .map(|v| v as f32)
+                    .ok_or_else(|| error(format!("{what}.{field} is missing")))
+            };
+            let mask_index = view["maskTexture"]["index"]
                 .as_u64()
-                .ok_or_else(|| error("a shade level lacks `texture.index`".into()))?;
-            let (bytes, name) = image_bytes(index)?;
-            let image = LinearImage::decode(&bytes, &path.join(&name), Encoding::Srgb)?;
-            levels.push(ShadeLevel {
-                shade,
-                atlas: MipChain::new(image),
-            });
+                .ok_or_else(|| error(format!("{what}.maskTexture is missing")))?;
+            view_specs.push((
+                view["name"].as_str().unwrap_or_default().to_string(),
+                vec3("eye")?,
+                vec3("at")?,
+                number("cutoff")?,
+                number("falloff")?,
+                mask_index,
+                read_levels(&view["shadeLevels"], &what)?,
+            ));
         }
-        if levels.is_empty() {
-            return Err(error("the extension has no shade levels".into()));
-        }
-        levels.sort_by(|a, b| a.shade.total_cmp(&b.shade));
         let blend = match ext["blend"].as_str() {
             Some("luminance") => BlendMode::Luminance,
             _ => BlendMode::PerChannel,
@@ -146,6 +201,21 @@ impl BakedAsset {
             }
         }
 
+        let mut views = Vec::new();
+        for (name, eye, at, cutoff, falloff, mask_index, levels) in view_specs {
+            let (bytes, file) = image_bytes(mask_index)?;
+            let mask = LinearImage::decode(&bytes, &path.join(&file), Encoding::Linear)?;
+            views.push(AssetView {
+                name,
+                eye,
+                at,
+                cutoff,
+                falloff,
+                mask: MipChain::new(mask),
+                levels,
+            });
+        }
+
         let extras: AssetExtras = gltf
             .document
             .as_json()
@@ -169,6 +239,7 @@ impl BakedAsset {
                 lights,
             },
             cameras: extras.cameras,
+            views,
         })
     }
 

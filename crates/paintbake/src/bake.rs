@@ -71,6 +71,31 @@ pub struct PaintingInput<'a> {
     pub kind: PaintingKind,
     pub view: View,
     pub images: &'a PaintingImages,
+    /// For `kind = "view"`: the runtime fade's parameters.
+    pub view_effect: Option<ViewEffect>,
+}
+
+/// What the runtime needs of a view-dependent painting besides its atlases (paper 4.1.2,
+/// eq. 3-4): the painting camera's eye p_e and at point p_a, cutoff d_m and falloff f.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewEffect {
+    pub eye: Vec3,
+    pub at: Vec3,
+    pub cutoff: f32,
+    pub falloff: f32,
+}
+
+/// The atlases of one view-dependent painting, kept apart from the base coat.
+#[derive(Clone, Debug)]
+pub struct ViewAtlas {
+    pub name: String,
+    pub effect: ViewEffect,
+    /// Per texel: visibility × mask × alpha (the largest alpha of the painting's shade
+    /// images there), gutters filled from the chart.
+    pub mask: Vec<f32>,
+    /// The painting's own shade values, each with its un-premultiplied colour (filled from
+    /// neighbours where the mask is 0, so filtering never shows holes).
+    pub levels: Vec<ShadeAtlas>,
 }
 
 /// One base-coat atlas: the blended paintings at one shade value.
@@ -122,6 +147,8 @@ pub struct Baked {
     /// The tangent-space normal map derived from `height` ([`crate::bump`]): unit vectors
     /// in the frame of the geometry's tangents, encoded as `0.5 + 0.5 × n` in RGB.
     pub normals: Option<Vec<Vec4>>,
+    /// The view-dependent paintings, in scene order.
+    pub views: Vec<ViewAtlas>,
     /// Per atlas texel: the summed painting weight Σ m_j (0 where nothing covers it).
     pub weight: Vec<f32>,
     /// Per atlas texel: whether a painting covers it (surface texels only).
@@ -212,6 +239,76 @@ fn scalar_atlas(
         (sum.y > min_weight).then(|| Vec4::splat(sum.x / sum.y))
     });
     atlas.iter().map(|v| v.x).collect()
+}
+
+/// Resamples one view-dependent painting into its mask atlas and one colour atlas per
+/// shade value it has; returns them and the number of texels it covers.
+fn bake_view(
+    geometry: &WorldGeometry,
+    texels: &TexelGeometry,
+    bvh: &SceneBvh,
+    painting: &PaintingInput,
+    options: &BakeOptions,
+) -> (ViewAtlas, usize) {
+    let images = painting.images;
+    let grid = (painting.view.width, painting.view.height);
+    let max_angle = options.max_angle_deg.to_radians();
+    let seen = sights(bvh, geometry, texels, &painting.view);
+    // Per texel: the mask weight and each shade image's premultiplied sample.
+    let samples: Vec<Option<(f32, Vec<Vec4>)>> = seen
+        .par_iter()
+        .map(|sight| {
+            let sight = sight.as_ref()?;
+            let mask = mask_weight(images, sight, grid, max_angle);
+            if mask <= 0.0 {
+                return None;
+            }
+            let values: Vec<Vec4> = images
+                .shades
+                .iter()
+                .map(|(_, image)| sample_for(image, sight, grid))
+                .collect();
+            let alpha = values.iter().map(|v| v.w).fold(0.0, f32::max);
+            (mask * alpha > options.min_weight).then_some((mask * alpha, values))
+        })
+        .collect();
+    let count = samples.iter().filter(|s| s.is_some()).count();
+    let mask = filled_atlas(texels, Vec4::ZERO, |i| {
+        Some(Vec4::splat(samples[i].as_ref().map_or(0.0, |(w, _)| *w)))
+    })
+    .iter()
+    .map(|v| v.x)
+    .collect();
+    let levels = images
+        .shades
+        .iter()
+        .enumerate()
+        .map(|(level, (shade, _))| ShadeAtlas {
+            shade: *shade,
+            texels: filled_atlas(texels, Vec3::splat(0.5).extend(1.0), |i| {
+                let (_, values) = samples[i].as_ref()?;
+                let v = values[level];
+                (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0))
+            }),
+        })
+        .collect();
+    // Scenes always give cutoff and falloff (validated); callers building inputs by hand
+    // get SPEC's example values.
+    let effect = painting.view_effect.unwrap_or(ViewEffect {
+        eye: painting.view.camera.eye,
+        at: painting.view.camera.at,
+        cutoff: 0.9,
+        falloff: 4.0,
+    });
+    (
+        ViewAtlas {
+            name: painting.name.to_string(),
+            effect,
+            mask,
+            levels,
+        },
+        count,
+    )
 }
 
 /// The union D of the base paintings' shade values, sorted.
@@ -373,6 +470,19 @@ pub fn bake(
         .as_ref()
         .map(|height| crate::bump::normal_map(geometry, texels, height, options.bump_depth));
 
+    let mut views = Vec::new();
+    for painting in paintings.iter().filter(|p| p.kind == PaintingKind::View) {
+        let start = Instant::now();
+        let (atlas, count) = bake_view(geometry, texels, bvh, painting, options);
+        views.push(atlas);
+        painting_stats.push(PaintingStats {
+            name: painting.name.to_string(),
+            texels: count,
+            seconds: start.elapsed().as_secs_f64(),
+        });
+        on_painting(painting.name);
+    }
+
     let surface = covered_count + uncovered;
     Baked {
         resolution,
@@ -380,6 +490,7 @@ pub fn bake(
         shininess,
         height,
         normals,
+        views,
         weight: atlas_weight,
         covered,
         stats: BakeStats {

@@ -153,7 +153,8 @@ pub fn coverage_values(baked: &Baked) -> Vec<f32> {
 
 /// Builds the asset. Images are given as PNG bytes in texture order: index 0 is the
 /// highest shade level, then the other levels from the lowest up, then coverage, then the
-/// shininess and normal maps when the bake has them.
+/// shininess and normal maps when the bake has them, then each view painting's mask and
+/// levels.
 pub fn build(
     mesh: &Mesh,
     baked: &Baked,
@@ -189,6 +190,27 @@ pub fn build(
         None => None,
     };
 
+    // View-dependent paintings (paper 4.1.2): a linear mask and sRGB colour per level.
+    let mut view_paintings = Vec::new();
+    for view in &baked.views {
+        pngs.push(encode_png_grey(&view.mask, res, res)?);
+        let mask_texture = pngs.len() - 1;
+        let mut levels = Vec::new();
+        for level in &view.levels {
+            pngs.push(encode_png_srgb(&level.texels, res, res)?);
+            levels.push(json!({ "shade": level.shade, "texture": { "index": pngs.len() - 1 } }));
+        }
+        view_paintings.push(json!({
+            "name": view.name,
+            "eye": view.effect.eye.to_array(),
+            "at": view.effect.at.to_array(),
+            "cutoff": view.effect.cutoff,
+            "falloff": view.effect.falloff,
+            "maskTexture": { "index": mask_texture },
+            "shadeLevels": levels,
+        }));
+    }
+
     let mut writer = BufferWriter::default();
     let (nodes, meshes) = write_nodes(mesh, &mut writer, Some(0))?;
 
@@ -201,6 +223,9 @@ pub fn build(
     if let Some(index) = shininess_texture {
         // Exponent = 255 × red, linear data (docs/conventions.md).
         extension["shininessTexture"] = json!({ "index": index });
+    }
+    if !view_paintings.is_empty() {
+        extension["viewPaintings"] = Value::Array(view_paintings);
     }
     let mut material = json!({
         "name": "paintbake",

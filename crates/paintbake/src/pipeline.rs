@@ -148,12 +148,6 @@ pub fn bake_scene(
     let views = build_views(&scene, &sizes)?;
     // Parsed and validated, but not baked by this version: say so rather than ignore it.
     for spec in &scene.spec.paintings {
-        if spec.kind == crate::scene::PaintingKind::View {
-            warnings.push(format!(
-                "painting '{}': view-dependent paintings are not baked yet; it was skipped",
-                spec.name
-            ));
-        }
         if !spec.mips.is_empty() {
             warnings.push(format!(
                 "painting '{}': hand-painted mip levels are not baked yet; they were ignored",
@@ -206,19 +200,22 @@ pub fn bake_scene(
             kind: spec.kind,
             view: *view,
             images,
+            view_effect: (spec.kind == crate::scene::PaintingKind::View).then(|| {
+                bake::ViewEffect {
+                    eye: spec.camera.eye.into(),
+                    at: spec.camera.at.into(),
+                    // Validated: view paintings always have both.
+                    cutoff: spec.cutoff.unwrap_or(0.9),
+                    falloff: spec.falloff.unwrap_or(4.0),
+                }
+            }),
         })
         .collect();
     let mut bake_options = options.bake.clone();
     bake_options.max_angle_deg = scene.spec.shading.max_angle_deg;
     bake_options.shininess = scene.spec.shading.shininess;
     bake_options.bump_depth = scene.spec.shading.bump_depth;
-    progress.stage(
-        "baking",
-        inputs
-            .iter()
-            .filter(|p| p.kind == crate::scene::PaintingKind::Base)
-            .count() as u64,
-    );
+    progress.stage("baking", inputs.len() as u64);
     let baked = bake::bake(&geometry, &texels, &bvh, &inputs, &bake_options, &|name| {
         progress.step(name)
     });

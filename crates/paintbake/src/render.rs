@@ -147,9 +147,20 @@ pub fn render_asset(
     bvh: &SceneBvh,
     settings: &RenderSettings,
 ) -> Frame {
-    use crate::shading::{blend_levels, shade_value};
+    use crate::shading::{blend_levels, combine_views, shade_value, view_weight};
     let geometry = &asset.geometry;
     let shades = asset.shades();
+    // w_v depends on the eye only (paper eq. 3-4), so once per frame; views that cannot
+    // contribute from this eye are dropped here.
+    let views: Vec<(f32, Vec<f32>, &crate::asset::AssetView)> = asset
+        .views
+        .iter()
+        .map(|v| {
+            let w = view_weight(v.eye, v.at, v.cutoff, v.falloff, settings.camera.eye);
+            (w, v.shades(), v)
+        })
+        .filter(|(w, _, _)| *w > 0.0)
+        .collect();
     let grid = (settings.spp.max(1) as f32).sqrt().ceil() as u32;
     let (w, h) = (settings.width, settings.height);
     let atlas_size = asset.levels[0].atlas.levels[0].width as f32;
@@ -199,7 +210,20 @@ pub fn render_asset(
                             atlas.sample(atlas_uv, lod).x * 255.0
                         });
                     let s = shade_value(&settings.lighting, p, n, settings.camera.eye, exponent);
-                    colour += blend_levels(&shades, &samples, s, asset.blend);
+                    let base = blend_levels(&shades, &samples, s, asset.blend);
+                    colour += combine_views(
+                        base,
+                        views.iter().map(|(w_v, view_shades, view)| {
+                            let mask = view.mask.sample(atlas_uv, lod).x;
+                            let view_samples: Vec<Vec3> = view
+                                .levels
+                                .iter()
+                                .map(|l| l.atlas.sample(atlas_uv, lod).truncate())
+                                .collect();
+                            let c = blend_levels(view_shades, &view_samples, s, asset.blend);
+                            (w_v * mask, c)
+                        }),
+                    );
                     shade += (s.x + s.y + s.z) / 3.0;
                     hits += 1;
                 }

@@ -164,9 +164,65 @@ pub fn blend_levels(levels: &[f32], samples: &[Vec3], s: Vec3, mode: BlendMode) 
     }
 }
 
+/// The view-dependent fade w_v of a view painting with eye `painting_eye` and at point
+/// `painting_at`, seen from `eye` (paper eq. 3-4, with eq. 4's "d > 0" read as d > d_m as
+/// SPEC says): 0 up to the cutoff d_m, then ((d - d_m) / (1 - d_m))^f.
+pub fn view_weight(painting_eye: Vec3, painting_at: Vec3, cutoff: f32, falloff: f32, eye: Vec3) -> f32 {
+    let d = (painting_eye - painting_at)
+        .normalize_or_zero()
+        .dot((eye - painting_at).normalize_or_zero());
+    if d > cutoff {
+        ((d - cutoff) / (1.0 - cutoff)).powf(falloff)
+    } else {
+        0.0
+    }
+}
+
+/// Combines the base colour with view-painting contributions (weight w_k = w_v × mask,
+/// colour c_k) as paper 4.1.2 says: the contributions are normalised when they sum to one
+/// or more, and the base coat fills in the rest when they sum to less.
+pub fn combine_views(base: Vec3, contributions: impl IntoIterator<Item = (f32, Vec3)>) -> Vec3 {
+    let (weight, sum) = contributions
+        .into_iter()
+        .fold((0.0, Vec3::ZERO), |(w, s), (wk, ck)| (w + wk, s + ck * wk));
+    if weight >= 1.0 {
+        sum / weight
+    } else {
+        sum + base * (1.0 - weight)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn view_weight_follows_equation_4() {
+        let (eye, at) = (Vec3::new(0.0, 0.0, 2.0), Vec3::ZERO);
+        // Seen from the painting's own eye (any distance): d = 1, weight 1.
+        assert!((view_weight(eye, at, 0.9, 4.0, eye * 3.0) - 1.0).abs() < 1e-6);
+        for degrees in [5.0f32, 10.0, 20.0] {
+            let r = degrees.to_radians();
+            let from = Vec3::new(r.sin(), 0.0, r.cos()) * 2.0;
+            let d = r.cos();
+            let want = if d > 0.9 { ((d - 0.9) / 0.1).powf(4.0) } else { 0.0 };
+            assert!((view_weight(eye, at, 0.9, 4.0, from) - want).abs() < 1e-5);
+        }
+        // Beyond the cutoff angle (acos 0.9 ≈ 25.8°) nothing.
+        let far = Vec3::new(30f32.to_radians().sin(), 0.0, 30f32.to_radians().cos());
+        assert_eq!(view_weight(eye, at, 0.9, 4.0, far), 0.0);
+    }
+
+    #[test]
+    fn view_contributions_normalise_or_let_the_base_fill_in() {
+        let base = Vec3::splat(1.0);
+        let red = Vec3::X;
+        assert_eq!(combine_views(base, []), base);
+        let half = combine_views(base, [(0.5, red)]);
+        assert!((half - Vec3::new(1.0, 0.5, 0.5)).length() < 1e-6);
+        let over = combine_views(base, [(1.0, red), (1.0, Vec3::Y)]);
+        assert!((over - Vec3::new(0.5, 0.5, 0.0)).length() < 1e-6);
+    }
 
     fn directional(direction: Vec3) -> Light {
         Light {

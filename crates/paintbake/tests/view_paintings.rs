@@ -1,0 +1,235 @@
+//! View-dependent paintings (paper 4.1.2, eq. 3-4; SPEC "View-dependent paintings"),
+//! baked, exported, read back and rendered: from the painting's own eye it replaces the
+//! base coat where its mask is 1, beyond the cutoff angle it contributes nothing, and in
+//! between its weight follows equation 4.
+
+mod support;
+
+use std::path::PathBuf;
+
+use glam::{Vec2, Vec3};
+use paintbake::asset::BakedAsset;
+use paintbake::camera::{Camera, Projection};
+use paintbake::demo::{axis_views, uv_sphere};
+use paintbake::export::mesh_glb;
+use paintbake::imaging::{LinearImage, srgb_to_linear};
+use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
+use paintbake::render::{RenderSettings, render_asset};
+use paintbake::scene::{
+    AmbientSpec, AtlasSection, CameraSpec, LightSpec, LightType, PaintingKind, PaintingSpec,
+    SceneFile, ShadeSpec, ShadingSection, UvSource,
+};
+use paintbake::shading::view_weight;
+use paintbake::visibility::SceneBvh;
+
+const DARK: [u8; 3] = [30, 60, 120];
+const LIT: [u8; 3] = [240, 200, 90];
+/// The view painting's colour: far from both base colours in green.
+const VIEW: [u8; 3] = [20, 230, 40];
+const RADIUS: f32 = 0.5;
+const CUTOFF: f32 = 0.9;
+const FALLOFF: f32 = 4.0;
+/// The view painting's eye: on +X, looking at the centre.
+const VIEW_EYE: Vec3 = Vec3::new(2.5, 0.0, 0.0);
+
+fn linear(c: [u8; 3]) -> Vec3 {
+    Vec3::from(c.map(|v| srgb_to_linear(v as f32 / 255.0)))
+}
+
+fn shade(value: f32, image: &str) -> ShadeSpec {
+    ShadeSpec {
+        value,
+        image: image.into(),
+    }
+}
+
+/// Bakes the two-shade sphere, with the uniform view painting from +X when `with_view`.
+fn bake(name: &str, with_view: bool) -> PathBuf {
+    let dir = support::scratch_dir(name);
+    std::fs::write(dir.join("mesh.glb"), mesh_glb(&uv_sphere(48, RADIUS)).unwrap()).unwrap();
+    for (file, colour) in [("dark.png", DARK), ("lit.png", LIT), ("view.png", VIEW)] {
+        image::RgbImage::from_pixel(128, 128, image::Rgb(colour))
+            .save(dir.join(file))
+            .unwrap();
+    }
+    // A user mask of 1: the view painting's weight is then visibility × w_v exactly.
+    image::GrayImage::from_pixel(128, 128, image::Luma([255]))
+        .save(dir.join("white.png"))
+        .unwrap();
+    let base = |name: &str, eye: Vec3, up: Vec3| PaintingSpec {
+        name: name.into(),
+        kind: PaintingKind::Base,
+        layer: 0,
+        camera: CameraSpec {
+            eye: eye.to_array(),
+            at: [0.0; 3],
+            up: up.to_array(),
+            fov_y_deg: Some(30.0),
+            ortho_height: None,
+        },
+        shades: vec![shade(0.0, "dark.png"), shade(1.0, "lit.png")],
+        mask: None,
+        bump: None,
+        shininess: None,
+        cutoff: None,
+        falloff: None,
+        mips: Vec::new(),
+        occlusion: true,
+    };
+    let mut paintings: Vec<PaintingSpec> = axis_views(2.5)
+        .into_iter()
+        .map(|v| base(v.name, v.eye, v.up))
+        .collect();
+    if with_view {
+        paintings.push(PaintingSpec {
+            kind: PaintingKind::View,
+            shades: vec![shade(1.0, "view.png")],
+            mask: Some("white.png".into()),
+            cutoff: Some(CUTOFF),
+            falloff: Some(FALLOFF),
+            ..base("side", VIEW_EYE, Vec3::Y)
+        });
+    }
+    let scene = SceneFile {
+        mesh: "mesh.glb".into(),
+        atlas: AtlasSection {
+            uv: UvSource::Existing,
+            resolution: 128,
+            padding: 2,
+        },
+        shading: ShadingSection::default(),
+        paintings,
+        lights: vec![LightSpec {
+            kind: LightType::Directional,
+            position: None,
+            direction: Some([-0.6, -0.3, -0.75]),
+            color: [0.8, 0.8, 0.8],
+            intensity: 1.0,
+            specular: Some([0.0; 3]),
+            attenuation: [1.0, 0.0, 0.0],
+            cone_deg: None,
+        }],
+        ambient: Some(AmbientSpec {
+            color: [0.1, 0.1, 0.1],
+        }),
+    };
+    std::fs::write(dir.join("scene.toml"), scene.to_toml()).unwrap();
+    let out = dir.join("sphere.glb");
+    bake_scene(
+        &dir.join("scene.toml"),
+        &out,
+        &JobOptions::default(),
+        &Quiet,
+    )
+    .expect("the sphere bakes");
+    support::validate_gltf(&out).assert_clean();
+    out
+}
+
+/// An eye on the circle through VIEW_EYE around the Y axis, `degrees` away from it.
+fn eye_at(degrees: f32) -> Vec3 {
+    let r = degrees.to_radians();
+    Vec3::new(r.cos(), 0.0, r.sin()) * VIEW_EYE.length()
+}
+
+fn camera(eye: Vec3) -> Camera {
+    Camera::new(
+        eye,
+        Vec3::ZERO,
+        Vec3::Y,
+        Projection::Perspective { fov_y: 0.6 },
+        1.0,
+    )
+    .unwrap()
+}
+
+const SIZE: u32 = 64;
+
+fn render(asset: &BakedAsset, eye: Vec3) -> LinearImage {
+    let bvh = SceneBvh::build(&asset.geometry, Default::default());
+    let settings = RenderSettings {
+        width: SIZE,
+        height: SIZE,
+        camera: camera(eye),
+        lighting: asset.lighting.clone(),
+        spp: 1,
+        background: Vec3::ZERO,
+    };
+    render_asset(asset, &bvh, &settings).colour
+}
+
+/// Pixels whose sphere point the view painting sees well (within 35° of +X, so its mask
+/// is exactly 1 there) and the rendering eye sees head-on enough to avoid silhouettes.
+fn well_seen_pixels(eye: Vec3) -> Vec<(u32, u32)> {
+    let camera = camera(eye);
+    let mut pixels = Vec::new();
+    for y in 0..SIZE {
+        for x in 0..SIZE {
+            let uv = Vec2::new((x as f32 + 0.5) / SIZE as f32, (y as f32 + 0.5) / SIZE as f32);
+            let (o, d) = camera.ray(uv);
+            let b = o.dot(d);
+            let disc = b * b - (o.length_squared() - RADIUS * RADIUS);
+            if disc <= 0.0 {
+                continue;
+            }
+            let n = (o + d * (-b - disc.sqrt())).normalize();
+            if n.x > 35f32.to_radians().cos() && n.dot(-d) > 0.5 {
+                pixels.push((x, y));
+            }
+        }
+    }
+    pixels
+}
+
+#[test]
+fn a_view_painting_replaces_fades_and_vanishes_as_equation_4_says() {
+    let with_view = BakedAsset::load(&bake("view_painting", true)).unwrap();
+    let base_only = BakedAsset::load(&bake("view_painting_base", false)).unwrap();
+    assert_eq!(with_view.views.len(), 1, "viewPaintings is read back");
+    assert_eq!(base_only.views.len(), 0, "no viewPaintings without view paintings");
+    let view_colour = linear(VIEW);
+
+    // From its own eye: the view colour where the mask is 1.
+    let own = render(&with_view, VIEW_EYE);
+    let pixels = well_seen_pixels(VIEW_EYE);
+    assert!(pixels.len() > 300, "{} pixels measured", pixels.len());
+    let mean = pixels
+        .iter()
+        .map(|&(x, y)| (own.get(x, y).truncate() - view_colour).abs().max_element())
+        .sum::<f32>()
+        / pixels.len() as f32;
+    println!("own eye: mean |render - view colour| {mean:.5} over {} pixels", pixels.len());
+    assert!(mean < 2.0 / 255.0, "own-eye render differs from the view painting: {mean}");
+
+    // In between: the weight recovered from the render follows eq. 4; beyond the cutoff
+    // (acos 0.9 ≈ 25.8°) the render equals the base-only render.
+    for degrees in [5.0f32, 10.0, 15.0, 20.0, 24.0, 30.0, 60.0] {
+        let eye = eye_at(degrees);
+        let want = view_weight(VIEW_EYE, Vec3::ZERO, CUTOFF, FALLOFF, eye);
+        let (mixed, base) = (render(&with_view, eye), render(&base_only, eye));
+        let pixels = well_seen_pixels(eye);
+        let mut worst = 0f32;
+        let mut recovered = Vec::new();
+        for &(x, y) in &pixels {
+            let (c, b) = (mixed.get(x, y).truncate(), base.get(x, y).truncate());
+            // colour = w · view + (1 - w) · base, per channel; green separates them most.
+            let w = (c.y - b.y) / (view_colour.y - b.y);
+            recovered.push(w);
+            worst = worst.max((w - want).abs());
+        }
+        let mean = recovered.iter().sum::<f32>() / recovered.len() as f32;
+        println!(
+            "{degrees:>4}°: eq. 4 weight {want:.4}, recovered mean {mean:.4}, worst |error| {worst:.4} over {} pixels",
+            pixels.len()
+        );
+        assert!(pixels.len() > 100);
+        assert!(worst < 0.01, "{degrees}°: weight off by {worst}");
+        if want == 0.0 {
+            let diff = pixels
+                .iter()
+                .map(|&(x, y)| (mixed.get(x, y) - base.get(x, y)).abs().max_element())
+                .fold(0.0, f32::max);
+            assert_eq!(diff, 0.0, "{degrees}°: beyond the cutoff the render is the base");
+        }
+    }
+}
