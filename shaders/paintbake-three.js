@@ -26,6 +26,8 @@ import * as THREE from 'three';
 export const EXTENSION_NAME = 'PAINTBAKE_painted_shading';
 export const MAX_LEVELS = 8;
 export const MAX_LIGHTS = 8;
+export const MAX_VIEWS = 2;
+export const MAX_VIEW_LEVELS = 2;
 
 const LIGHT_TYPES = { point: 0, directional: 1, spot: 2 };
 const BLEND_MODES = { per_channel: 0, luminance: 1 };
@@ -163,7 +165,18 @@ function makeUniforms() {
     u_lightCone: { value: filled(MAX_LIGHTS, [1, Math.cos(Math.PI / 4)]) },
     u_normalMap: { value: null },
     u_shininessMap: { value: null },
+    u_viewCount: { value: 0 },
+    u_viewEye: { value: filled(MAX_VIEWS, [0, 0, 0]) },
+    u_viewAt: { value: filled(MAX_VIEWS, [0, 0, 0]) },
+    u_viewCutoff: { value: filled(MAX_VIEWS, [0.9]) },
+    u_viewFalloff: { value: filled(MAX_VIEWS, [4]) },
+    u_viewLevelCount: { value: new Int32Array(MAX_VIEWS).fill(1) },
+    u_viewLevelShade: { value: filled(MAX_VIEWS * MAX_VIEW_LEVELS, [0]) },
   };
+  for (let k = 0; k < MAX_VIEWS; k++) {
+    u[`u_view${k}Mask`] = { value: null };
+    for (let j = 0; j < MAX_VIEW_LEVELS; j++) u[`u_view${k}Level${j}`] = { value: null };
+  }
   for (let k = 0; k < MAX_LEVELS; k++) u[`u_level${k}`] = { value: null };
   return u;
 }
@@ -180,6 +193,8 @@ export class PaintbakeShadingPlugin {
     this.appLights = null;
     this.ambientOverride = null;
     this.debugShade = !!options.debugShade;
+    /** Preview overrides of the view paintings' cutoff d_m and falloff f (null: the asset's). */
+    this.viewFade = { cutoff: null, falloff: null };
     this.outputSrgb = options.outputSrgb ?? true;
     this.warnings = [];
     if (options.lights) this.setLights(options.lights);
@@ -229,12 +244,29 @@ export class PaintbakeShadingPlugin {
       this._warn(`material ${materialIndex}: ${levels.length} shade levels, using the first ${MAX_LEVELS}`);
       levels = levels.slice(0, MAX_LEVELS);
     }
-    const [sources, levelTextures, normalMap, shininessMap, coverage] = await Promise.all([
+    let views = ext.viewPaintings ?? [];
+    if (views.length > MAX_VIEWS) {
+      this._warn(`material ${materialIndex}: ${views.length} view paintings, using the first ${MAX_VIEWS}`);
+      views = views.slice(0, MAX_VIEWS);
+    }
+    views = views.map((view) => {
+      let viewLevels = [...(view.shadeLevels ?? [])].sort((a, b) => a.shade - b.shade);
+      if (viewLevels.length > MAX_VIEW_LEVELS) {
+        this._warn(`view painting ${view.name}: ${viewLevels.length} shade levels, using the first ${MAX_VIEW_LEVELS}`);
+        viewLevels = viewLevels.slice(0, MAX_VIEW_LEVELS);
+      }
+      return { ...view, shadeLevels: viewLevels };
+    });
+    const [sources, levelTextures, normalMap, shininessMap, coverage, viewTextures] = await Promise.all([
       this._shaderSources(),
       Promise.all(levels.map((l) => this._texture(l.texture, true, true))),
       def.normalTexture ? this._texture(def.normalTexture, false, true) : null,
       ext.shininessTexture ? this._texture(ext.shininessTexture, false, true) : null,
       ext.coverageTexture ? this._texture(ext.coverageTexture, false, false) : null,
+      Promise.all(views.map((view) => Promise.all([
+        this._texture(view.maskTexture, false, true),
+        Promise.all(view.shadeLevels.map((l) => this._texture(l.texture, true, true))),
+      ]))),
     ]);
 
     const uniforms = makeUniforms();
@@ -255,9 +287,20 @@ export class PaintbakeShadingPlugin {
       uniforms.u_hasNormalMap.value = 1;
       uniforms.u_normalMap.value = normalMap;
     }
-    if (ext.viewPaintings?.length) {
-      this._warn(`material ${materialIndex}: viewPaintings are not rendered by the shader yet`);
-    }
+    uniforms.u_viewCount.value = views.length;
+    views.forEach((view, k) => {
+      const [mask, viewLevels] = viewTextures[k];
+      uniforms.u_viewEye.value.set(vec3(view.eye, [0, 0, 0]), 3 * k);
+      uniforms.u_viewAt.value.set(vec3(view.at, [0, 0, 0]), 3 * k);
+      uniforms.u_viewCutoff.value[k] = view.cutoff;
+      uniforms.u_viewFalloff.value[k] = view.falloff;
+      uniforms.u_viewLevelCount.value[k] = view.shadeLevels.length;
+      uniforms[`u_view${k}Mask`].value = mask;
+      view.shadeLevels.forEach((l, j) => {
+        uniforms.u_viewLevelShade.value[k * MAX_VIEW_LEVELS + j] = l.shade;
+        uniforms[`u_view${k}Level${j}`].value = viewLevels[j];
+      });
+    });
 
     const material = new THREE.ShaderMaterial({
       name: def.name ?? `paintbake_${materialIndex}`,
@@ -276,7 +319,12 @@ export class PaintbakeShadingPlugin {
     // shader's layout(location = 0) a_position.
     material.index0AttributeName = 'a_position';
     // JSON-safe (Material.copy deep-copies userData through JSON when GLTFLoader clones).
-    material.userData.paintbake = { materialIndex, levels: levels.map((l) => l.shade), blend: ext.blend ?? 'per_channel' };
+    material.userData.paintbake = {
+      materialIndex,
+      levels: levels.map((l) => l.shade),
+      blend: ext.blend ?? 'per_channel',
+      views: views.map((v) => ({ name: v.name, cutoff: v.cutoff, falloff: v.falloff })),
+    };
     if (def.extras) material.userData.extras = def.extras;
     this._coverage ??= new Map();
     if (coverage) this._coverage.set(materialIndex, coverage);
@@ -350,6 +398,16 @@ export class PaintbakeShadingPlugin {
     this._applyAll();
   }
 
+  /**
+   * Previews the view paintings' fade (the paper's "visible angular distance" and "fade
+   * speed"): cutoff d_m in (0, 1) and falloff f > 1 for every view painting; null (or an
+   * absent field) goes back to the asset's values.
+   */
+  setViewFade({ cutoff = null, falloff = null } = {}) {
+    this.viewFade = { cutoff, falloff };
+    this._applyAll();
+  }
+
   /** u_outputSrgb: true for WebGL2's default framebuffer (or any non-sRGB target). */
   setOutputSrgb(on) {
     this.outputSrgb = !!on;
@@ -388,6 +446,10 @@ export class PaintbakeShadingPlugin {
       u.u_ambient.value.fromArray(ambient);
       u.u_debugShade.value = this.debugShade ? 1 : 0;
       u.u_outputSrgb.value = this.outputSrgb ? 1 : 0;
+      material.userData.paintbake.views.forEach((view, k) => {
+        u.u_viewCutoff.value[k] = this.viewFade.cutoff ?? view.cutoff;
+        u.u_viewFalloff.value[k] = this.viewFade.falloff ?? view.falloff;
+      });
       material.uniformsNeedUpdate = true;
     }
   }

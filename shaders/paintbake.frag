@@ -21,6 +21,9 @@ const int LIGHT_DIRECTIONAL = 1;
 const int LIGHT_SPOT = 2;
 const int BLEND_PER_CHANNEL = 0;
 const int BLEND_LUMINANCE = 1;
+const int MAX_VIEWS = 2;         // view-dependent paintings the shader blends
+const int MAX_VIEW_LEVELS = 2;   // shade levels per view painting
+const int MAX_VIEW_SHADES = 4;   // MAX_VIEWS * MAX_VIEW_LEVELS
 
 // --- Shade levels (the PAINTBAKE_painted_shading "shadeLevels", sorted by shade) ---
 uniform int u_levelCount;                 // 1..8
@@ -55,6 +58,23 @@ uniform int u_hasShininessMap;            // 1: e = u_shininessMap.r * 255
 uniform sampler2D u_shininessMap;         // linear data (RGBA8, not sRGB)
 uniform int u_hasNormalMap;               // 1: perturb n by u_normalMap
 uniform sampler2D u_normalMap;            // tangent-space normals, linear data (RGBA8)
+
+// --- View-dependent paintings (the extension's "viewPaintings"; paper 4.1.2, eq. 3-4) ---
+// Two paintings of up to two shade levels each: with the base levels, the normal and the
+// shininess map that is 16 samplers, WebGL2's guaranteed minimum per fragment shader.
+uniform int u_viewCount;                       // 0..2
+uniform vec3 u_viewEye[MAX_VIEWS];             // p_e, the painting camera's eye
+uniform vec3 u_viewAt[MAX_VIEWS];              // p_a, its at point
+uniform float u_viewCutoff[MAX_VIEWS];         // d_m, 0 < d_m < 1
+uniform float u_viewFalloff[MAX_VIEWS];        // f > 1
+uniform int u_viewLevelCount[MAX_VIEWS];       // 1..2
+uniform float u_viewLevelShade[MAX_VIEW_SHADES]; // painting k, level j at k * 2 + j; ascending
+uniform sampler2D u_view0Mask;                 // visibility x mask x alpha, linear (R)
+uniform sampler2D u_view0Level0;               // colour, sRGB-decoded like u_level0
+uniform sampler2D u_view0Level1;
+uniform sampler2D u_view1Mask;
+uniform sampler2D u_view1Level0;
+uniform sampler2D u_view1Level1;
 
 // --- Output ---
 uniform int u_outputSrgb;                 // 1: encode sRGB here (WebGL2's default framebuffer
@@ -162,6 +182,34 @@ void bracket(float x, out int lo, out int hi, out float w) {
     // Only a NaN shade gets here; it keeps level 0.
 }
 
+// The colour of view painting k at shade s from its level samples c0, c1 (bracketed and
+// clamped like the base levels; with two levels at most, the bracket is one clamped lerp).
+vec3 viewColor(int k, vec3 c0, vec3 c1, vec3 s) {
+    if (u_viewLevelCount[k] < 2) {
+        return c0;
+    }
+    float d0 = u_viewLevelShade[k * MAX_VIEW_LEVELS];
+    float d1 = u_viewLevelShade[k * MAX_VIEW_LEVELS + 1];
+    if (u_blendMode == BLEND_LUMINANCE) {
+        float w = clamp(((s.r + s.g + s.b) / 3.0 - d0) / (d1 - d0), 0.0, 1.0);
+        return mix(c0, c1, w);
+    }
+    vec3 w = clamp((s - d0) / (d1 - d0), 0.0, 1.0);
+    return mix(c0, c1, w);
+}
+
+// The fade w_v of view painting k seen from u_eye (paper eq. 3-4, "d > 0" read as d > d_m;
+// shading.rs: view_weight).
+float viewWeight(int k) {
+    vec3 painted = u_viewEye[k] - u_viewAt[k];
+    vec3 current = u_eye - u_viewAt[k];
+    float lp = length(painted);
+    float lc = length(current);
+    float d = (lp > 0.0 && lc > 0.0) ? dot(painted / lp, current / lc) : 0.0;
+    float dm = u_viewCutoff[k];
+    return d > dm ? pow((d - dm) / (1.0 - dm), u_viewFalloff[k]) : 0.0;
+}
+
 // The exact sRGB encoding curve (IEC 61966-2-1), clamped to [0,1] first like
 // imaging::linear_to_srgb (pow of a negative is undefined).
 vec3 linearToSrgb(vec3 c) {
@@ -187,6 +235,22 @@ void main() {
     if (u_levelCount > 5) { t[5] = texture(u_level5, v_uv).rgb; }
     if (u_levelCount > 6) { t[6] = texture(u_level6, v_uv).rgb; }
     if (u_levelCount > 7) { t[7] = texture(u_level7, v_uv).rgb; }
+    // View paintings: mask in .x, and up to two colour levels each.
+    vec4 viewMask = vec4(0.0);
+    vec3 v[MAX_VIEW_SHADES];
+    for (int k = 0; k < MAX_VIEW_SHADES; ++k) {
+        v[k] = vec3(0.0);
+    }
+    if (u_viewCount > 0) {
+        viewMask.x = texture(u_view0Mask, v_uv).r;
+        v[0] = texture(u_view0Level0, v_uv).rgb;
+        if (u_viewLevelCount[0] > 1) { v[1] = texture(u_view0Level1, v_uv).rgb; }
+    }
+    if (u_viewCount > 1) {
+        viewMask.y = texture(u_view1Mask, v_uv).r;
+        v[2] = texture(u_view1Level0, v_uv).rgb;
+        if (u_viewLevelCount[1] > 1) { v[3] = texture(u_view1Level1, v_uv).rgb; }
+    }
 
     // Normal: the interpolated vertex normal, renormalised, optionally perturbed by the
     // tangent-space normal map (paper 4.1.1: the bump map alters n before shading).
@@ -228,16 +292,22 @@ void main() {
         }
     }
 
-    // --- View-dependent paintings: NOT IMPLEMENTED YET; they blend in here. ---
-    // (SPEC "View-dependent paintings", paper eq. 3-4.) For each view painting k with eye pe_k,
-    // at pa_k, cutoff d_m, falloff f, mask atlas M_k and its own shade levels:
-    //   dk  = dot(normalize(pe_k - pa_k), normalize(u_eye - pa_k));
-    //   w_k = (dk > d_m ? pow((dk - d_m) / (1 - d_m), f) : 0) * M_k(v_uv);
-    //   c_k = painting k's levels bracketed by s exactly as above;
-    //   W   = sum w_k;
-    //   color = W >= 1 ? sum(w_k c_k) / W : sum(w_k c_k) + (1 - W) * color;
-    // (normalised contributions; the base coat fills in where their sum is below one). Not in
-    // the debug-shade view.
+    // View-dependent paintings override the base coat (paper 4.1.2; shading.rs:
+    // combine_views): w_k = w_v x mask; normalised when they sum to one or more, the base
+    // coat filling in when they sum to less. Not in the debug-shade view.
+    if (u_debugShade == 0 && u_viewCount > 0) {
+        float weightSum = 0.0;
+        vec3 viewSum = vec3(0.0);
+        for (int k = 0; k < MAX_VIEWS; ++k) {
+            if (k >= u_viewCount) {
+                break;
+            }
+            float w = viewWeight(k) * viewMask[k];
+            viewSum += w * viewColor(k, v[k * MAX_VIEW_LEVELS], v[k * MAX_VIEW_LEVELS + 1], s);
+            weightSum += w;
+        }
+        color = weightSum >= 1.0 ? viewSum / weightSum : viewSum + (1.0 - weightSum) * color;
+    }
 
     o_color = vec4(u_outputSrgb == 1 ? linearToSrgb(color) : color, 1.0);
 }

@@ -14,6 +14,8 @@ const MAX_LIGHTS: i32 = 8;
 const LIGHT_DIRECTIONAL: i32 = 1;
 const LIGHT_SPOT: i32 = 2;
 const BLEND_LUMINANCE: i32 = 1;
+const MAX_VIEWS: i32 = 2;       // view-dependent paintings the shader blends
+const MAX_VIEW_LEVELS: i32 = 2; // shade levels per view painting
 
 // Every non-texture uniform, in one uniform buffer. WGSL has no bool in host-shareable memory,
 // so flags are i32 (0 or 1) here and in the GLSL. Arrays of scalars and vec2 would need a
@@ -34,6 +36,7 @@ struct Params {
     u_blendMode: i32,            // 0 per_channel, 1 luminance
     u_outputSrgb: i32,           // 1: encode sRGB in the shader (for a non-sRGB target)
     u_debugShade: i32,           // 1: show the shade value as grey instead
+    u_viewCount: i32,            // 0..2 view-dependent paintings
     u_levelShade: array<vec4<f32>, 8>,       // .x: ascending shades of the levels
     u_lightType: array<vec4<i32>, 8>,        // .x: 0 point, 1 directional, 2 spot
     u_lightPosition: array<vec3<f32>, 8>,    // world; point and spot
@@ -42,6 +45,12 @@ struct Params {
     u_lightSpecular: array<vec3<f32>, 8>,    // I_s, already times intensity
     u_lightAttenuation: array<vec3<f32>, 8>, // c0, c1, c2
     u_lightCone: array<vec4<f32>, 8>,        // .xy: spot cos(inner), cos(outer)
+    u_viewEye: array<vec3<f32>, 2>,          // p_e of view painting k
+    u_viewAt: array<vec3<f32>, 2>,           // p_a of view painting k
+    u_viewCutoff: array<vec4<f32>, 2>,       // .x: d_m, 0 < d_m < 1
+    u_viewFalloff: array<vec4<f32>, 2>,      // .x: f > 1
+    u_viewLevelCount: array<vec4<i32>, 2>,   // .x: 1..2
+    u_viewLevelShade: array<vec4<f32>, 4>,   // .x: painting k, level j at k * 2 + j
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -60,6 +69,15 @@ struct Params {
 // Tangent-space normals and 8-bit exponents: linear data (rgba8unorm, not sRGB).
 @group(0) @binding(10) var u_normalMap: texture_2d<f32>;
 @group(0) @binding(11) var u_shininessMap: texture_2d<f32>;
+// View-dependent paintings (paper 4.1.2): the mask is linear data (visibility x mask x
+// alpha in .r), the levels sRGB colour like the base levels. 16 textures in all, WebGPU's
+// default limit per stage.
+@group(0) @binding(12) var u_view0Mask: texture_2d<f32>;
+@group(0) @binding(13) var u_view0Level0: texture_2d<f32>;
+@group(0) @binding(14) var u_view0Level1: texture_2d<f32>;
+@group(0) @binding(15) var u_view1Mask: texture_2d<f32>;
+@group(0) @binding(16) var u_view1Level0: texture_2d<f32>;
+@group(0) @binding(17) var u_view1Level1: texture_2d<f32>;
 
 // The glTF attributes, at the same locations as in paintbake.vert.
 struct VertexIn {
@@ -198,6 +216,40 @@ fn bracket(x: f32) -> Bracket {
     return Bracket(0, 0, 0.0);
 }
 
+// The colour of view painting k at shade s from its level samples c0, c1 (bracketed and
+// clamped like the base levels; with two levels at most, the bracket is one clamped lerp).
+fn viewColor(k: i32, c0: vec3<f32>, c1: vec3<f32>, s: vec3<f32>) -> vec3<f32> {
+    if (params.u_viewLevelCount[k].x < 2) {
+        return c0;
+    }
+    let d0 = params.u_viewLevelShade[k * MAX_VIEW_LEVELS].x;
+    let d1 = params.u_viewLevelShade[k * MAX_VIEW_LEVELS + 1].x;
+    if (params.u_blendMode == BLEND_LUMINANCE) {
+        let w = clamp(((s.r + s.g + s.b) / 3.0 - d0) / (d1 - d0), 0.0, 1.0);
+        return mix(c0, c1, vec3<f32>(w));
+    }
+    let w = clamp((s - vec3<f32>(d0)) / (d1 - d0), vec3<f32>(0.0), vec3<f32>(1.0));
+    return mix(c0, c1, w);
+}
+
+// The fade w_v of view painting k seen from u_eye (paper eq. 3-4, "d > 0" read as d > d_m;
+// shading.rs: view_weight).
+fn viewWeight(k: i32) -> f32 {
+    let painted = params.u_viewEye[k] - params.u_viewAt[k];
+    let current = params.u_eye - params.u_viewAt[k];
+    let lp = length(painted);
+    let lc = length(current);
+    var d = 0.0;
+    if (lp > 0.0 && lc > 0.0) {
+        d = dot(painted / lp, current / lc);
+    }
+    let dm = params.u_viewCutoff[k].x;
+    if (d > dm) {
+        return pow((d - dm) / (1.0 - dm), params.u_viewFalloff[k].x);
+    }
+    return 0.0;
+}
+
 // The exact sRGB encoding curve (IEC 61966-2-1), clamped to [0,1] first like
 // imaging::linear_to_srgb (pow of a negative is undefined).
 fn linearToSrgb(linear: vec3<f32>) -> vec3<f32> {
@@ -221,6 +273,19 @@ fn fs_main(input: VertexOut) -> @location(0) vec4<f32> {
     if (params.u_levelCount > 5) { t[5] = textureSample(u_level5, u_sampler, input.uv).rgb; }
     if (params.u_levelCount > 6) { t[6] = textureSample(u_level6, u_sampler, input.uv).rgb; }
     if (params.u_levelCount > 7) { t[7] = textureSample(u_level7, u_sampler, input.uv).rgb; }
+    // View paintings: mask k in viewMask[k], and up to two colour levels each.
+    var viewMask = vec2<f32>(0.0);
+    var v: array<vec3<f32>, 4>;
+    if (params.u_viewCount > 0) {
+        viewMask.x = textureSample(u_view0Mask, u_sampler, input.uv).r;
+        v[0] = textureSample(u_view0Level0, u_sampler, input.uv).rgb;
+        if (params.u_viewLevelCount[0].x > 1) { v[1] = textureSample(u_view0Level1, u_sampler, input.uv).rgb; }
+    }
+    if (params.u_viewCount > 1) {
+        viewMask.y = textureSample(u_view1Mask, u_sampler, input.uv).r;
+        v[2] = textureSample(u_view1Level0, u_sampler, input.uv).rgb;
+        if (params.u_viewLevelCount[1].x > 1) { v[3] = textureSample(u_view1Level1, u_sampler, input.uv).rgb; }
+    }
 
     // Normal: the interpolated vertex normal, renormalised, optionally perturbed by the
     // tangent-space normal map (paper 4.1.1: the bump map alters n before shading).
@@ -256,16 +321,26 @@ fn fs_main(input: VertexOut) -> @location(0) vec4<f32> {
         }
     }
 
-    // --- View-dependent paintings: NOT IMPLEMENTED YET; they blend in here. ---
-    // (SPEC "View-dependent paintings", paper eq. 3-4.) For each view painting k with eye pe_k,
-    // at pa_k, cutoff d_m, falloff f, mask atlas M_k and its own shade levels:
-    //   dk  = dot(normalize(pe_k - pa_k), normalize(u_eye - pa_k));
-    //   w_k = (dk > d_m ? pow((dk - d_m) / (1 - d_m), f) : 0) * M_k(uv);
-    //   c_k = painting k's levels bracketed by s exactly as above;
-    //   W   = sum w_k;
-    //   color = W >= 1 ? sum(w_k c_k) / W : sum(w_k c_k) + (1 - W) * color;
-    // (normalised contributions; the base coat fills in where their sum is below one). Not in
-    // the debug-shade view.
+    // View-dependent paintings override the base coat (paper 4.1.2; shading.rs:
+    // combine_views): w_k = w_v x mask; normalised when they sum to one or more, the base
+    // coat filling in when they sum to less. Not in the debug-shade view.
+    if (params.u_debugShade == 0 && params.u_viewCount > 0) {
+        var weightSum = 0.0;
+        var viewSum = vec3<f32>(0.0);
+        for (var k = 0; k < MAX_VIEWS; k++) {
+            if (k >= params.u_viewCount) {
+                break;
+            }
+            let w = viewWeight(k) * viewMask[k];
+            viewSum += w * viewColor(k, v[k * MAX_VIEW_LEVELS], v[k * MAX_VIEW_LEVELS + 1], s);
+            weightSum += w;
+        }
+        if (weightSum >= 1.0) {
+            color = viewSum / weightSum;
+        } else {
+            color = viewSum + (1.0 - weightSum) * color;
+        }
+    }
 
     if (params.u_outputSrgb == 1) {
         color = linearToSrgb(color);

@@ -79,6 +79,14 @@ function updateControls() {
   plugin.setLights(useAsset ? null : [sliderLight()]);
   plugin.setDebugShade($('debugShade').checked);
   showCoverage($('coverage').checked);
+  // The paper's view-painting controls: the visible angle is the cutoff's arc cosine.
+  $('fadeAngleOut').textContent = `${$('fadeAngle').value}°`;
+  $('fadeSpeedOut').textContent = Number($('fadeSpeed').value).toFixed(1);
+  const override = $('fadeOverride').checked;
+  for (const id of ['fadeAngle', 'fadeSpeed']) $(id).disabled = !override;
+  plugin.setViewFade(override
+    ? { cutoff: Math.cos(THREE.MathUtils.degToRad(Number($('fadeAngle').value))), falloff: Number($('fadeSpeed').value) }
+    : {});
 }
 
 function showCoverage(on) {
@@ -98,7 +106,7 @@ function showCoverage(on) {
   }
 }
 
-for (const id of ['assetLights', 'azimuth', 'elevation', 'intensity', 'debugShade', 'coverage']) {
+for (const id of ['assetLights', 'azimuth', 'elevation', 'intensity', 'debugShade', 'coverage', 'fadeOverride', 'fadeAngle', 'fadeSpeed']) {
   $(id).addEventListener('input', updateControls);
 }
 
@@ -115,13 +123,15 @@ async function load() {
   });
   const hasCoverage = [...plugin.materials].some((m) => plugin.coverageTexture(m));
   $('coverage').disabled = !hasCoverage;
+  const viewCount = [...plugin.materials].reduce((n, m) => n + m.userData.paintbake.views.length, 0);
+  $('viewFade').disabled = viewCount === 0;
   $('assetLights').checked = plugin.sceneLights.length > 0;
   $('assetLights').disabled = plugin.sceneLights.length === 0;
   resize();
   frame(root);
   updateControls();
   const notes = [];
-  notes.push(`${plugin.materials.size} painted material(s), ${plugin.sceneLights.length} asset light(s)`);
+  notes.push(`${plugin.materials.size} painted material(s), ${plugin.sceneLights.length} asset light(s), ${viewCount} view painting(s)`);
   if (plugin.materials.size === 0) {
     notes.push('no PAINTBAKE_painted_shading material: shown as plain glTF');
     scene.add(new THREE.HemisphereLight(0xffffff, 0x444444, 2));

@@ -341,12 +341,33 @@ struct RenderArgs {
     /// Also write the shade value s as a grey image (the paper's intensity values).
     #[arg(long, value_name = "PNG")]
     shade_image: Option<PathBuf>,
+    /// Preview the view paintings' fade: their cutoff d_m ("visible angular distance",
+    /// 0 < d_m < 1, the cosine of the angle beyond which they vanish) instead of the file's.
+    #[arg(long, value_name = "D_M")]
+    view_cutoff: Option<f32>,
+    /// Preview the view paintings' fade speed f (> 1) instead of the file's.
+    #[arg(long, value_name = "F")]
+    view_falloff: Option<f32>,
 }
 
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     use paintbake::camera::{Camera, Projection};
     use paintbake::render::{RenderSettings, framing_camera, render_asset};
-    let asset = paintbake::asset::BakedAsset::load(&args.input)?;
+    let mut asset = paintbake::asset::BakedAsset::load(&args.input)?;
+    if let Some(cutoff) = args.view_cutoff {
+        anyhow::ensure!(
+            cutoff > 0.0 && cutoff < 1.0,
+            "--view-cutoff: {cutoff} is outside (0, 1)"
+        );
+        asset.views.iter_mut().for_each(|v| v.cutoff = cutoff);
+    }
+    if let Some(falloff) = args.view_falloff {
+        anyhow::ensure!(
+            falloff > 1.0 && falloff.is_finite(),
+            "--view-falloff: {falloff} must be greater than 1"
+        );
+        asset.views.iter_mut().for_each(|v| v.falloff = falloff);
+    }
     let (width, height) = args.size;
     let aspect = width as f32 / height as f32;
     let camera = match (&args.camera, args.eye, args.at) {
