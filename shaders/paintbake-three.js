@@ -213,6 +213,18 @@ export class PaintbakeShadingPlugin {
 
   async _texture(info, srgb, trilinear) {
     const texture = await this.parser.getDependency('texture', info.index);
+    if (trilinear && info.mipLevels?.length) {
+      // A custom chain (hand-painted levels, docs/conventions.md): upload exactly these
+      // images as mip levels 1.. instead of letting WebGL generate them.
+      const levels = await Promise.all(info.mipLevels.map((l) => this.parser.getDependency('texture', l.index)));
+      texture.mipmaps = [texture.image, ...levels.map((t) => t.image)];
+      texture.generateMipmaps = false;
+      texture.colorSpace = srgb ? THREE.SRGBColorSpace : THREE.NoColorSpace;
+      texture.minFilter = THREE.LinearMipmapLinearFilter;
+      texture.magFilter = THREE.LinearFilter;
+      texture.needsUpdate = true;
+      return texture;
+    }
     // Shade atlases are sRGB colour: an SRGBColorSpace texture is uploaded as SRGB8_ALPHA8,
     // so sampling returns linear colour. Normal and shininess atlases are linear data.
     texture.colorSpace = srgb ? THREE.SRGBColorSpace : THREE.NoColorSpace;

@@ -44,6 +44,10 @@ enum Command {
         /// Write a JSON report (coverage, texels per painting, timings) to FILE.
         #[arg(long, value_name = "FILE")]
         report: Option<PathBuf>,
+        /// Also write every atlas as a KTX2 file with its full mip chain into DIR (for
+        /// engines; hand-painted levels included).
+        #[arg(long, value_name = "DIR")]
+        ktx2: Option<PathBuf>,
     },
     /// Write the built-in two-handled vase scene into DIR and bake it to DIR/vase.glb.
     Demo {
@@ -158,11 +162,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             resolution,
             exr,
             report,
+            ktx2,
         } => {
             let options = JobOptions {
                 resolution,
                 exr_dir: exr,
                 report,
+                ktx2_dir: ktx2,
                 ..Default::default()
             };
             bake_and_print(&scene, &output, &options)?;

@@ -19,6 +19,8 @@ mod support;
 const WIDTH: u32 = 256;
 const HEIGHT: u32 = 256;
 const EYE: &str = "0,0.55,3.2";
+/// 10° around the vertical axis from the demo's side pattern view (eye 3.2 along +X).
+const SIDE_EYE: &str = "3.1514,0.55,0.5557";
 const AT: &str = "0,0.55,0";
 const FOV: &str = "24";
 const LIGHT_DIR: &str = "-0.5,-0.6,-0.6";
@@ -70,12 +72,8 @@ fn load_rgb(path: &Path) -> image::RgbImage {
         .to_rgb8()
 }
 
-#[test]
-fn browser_matches_cpu_renderer() {
-    let root = workspace_root();
-    let viewer = root.join("tools/viewer");
-    let node = require_tools(&viewer);
-
+/// The small demo, baked once for both views.
+fn baked_demo() -> std::path::PathBuf {
     let dir = scratch_dir("browser_parity");
     let scene = write_demo(&dir, &DemoOptions::small()).expect("the demo scene is written");
     let glb = dir.join("vase.glb");
@@ -86,46 +84,52 @@ fn browser_matches_cpu_renderer() {
         &paintbake::pipeline::Quiet,
     )
     .expect("the small demo bakes");
+    glb
+}
 
-    let cpu_png = dir.join("cpu.png");
+/// `paintbake render` of the asset from `eye` with the test's light, plus `extra` flags.
+fn cpu_render(glb: &Path, out: &Path, eye: &str, extra: &[&str]) {
     let size = format!("{WIDTH}x{HEIGHT}");
     let light = format!("directional:{LIGHT_DIR}");
     run(
-        Command::new(env!("CARGO_BIN_EXE_paintbake")).args([
-            "render".as_ref(),
-            glb.as_os_str(),
-            "-o".as_ref(),
-            cpu_png.as_os_str(),
-            "--size".as_ref(),
-            size.as_ref(),
-            "--eye".as_ref(),
-            EYE.as_ref(),
-            "--at".as_ref(),
-            AT.as_ref(),
-            "--fov".as_ref(),
-            FOV.as_ref(),
-            "--light".as_ref(),
-            light.as_ref(),
-            "--ambient".as_ref(),
-            "0,0,0".as_ref(),
-            "--spp".as_ref(),
-            "4".as_ref(),
-            "--background".as_ref(),
-            "0,0,0".as_ref(),
-        ]),
+        Command::new(env!("CARGO_BIN_EXE_paintbake"))
+            .args([
+                "render".as_ref(),
+                glb.as_os_str(),
+                "-o".as_ref(),
+                out.as_os_str(),
+            ])
+            .args(["--size", &size, "--eye", eye, "--at", AT, "--fov", FOV])
+            .args(["--light", &light, "--ambient", "0,0,0", "--spp", "4"])
+            .args(["--background", "0,0,0"])
+            .args(extra),
         "paintbake render",
     );
+}
 
-    let gpu_png = dir.join("gpu.png");
+/// Renders `case` from `eye` on the CPU and in Chromium; returns the report, or the
+/// report as the error (with the images written) when the limits are exceeded.
+fn compare_case(
+    node: &str,
+    viewer: &Path,
+    glb: &Path,
+    case: &str,
+    eye: &str,
+) -> Result<String, String> {
+    let dir = glb.parent().unwrap();
+    let cpu_png = dir.join(format!("{case}_cpu.png"));
+    cpu_render(glb, &cpu_png, eye, &[]);
+
+    let gpu_png = dir.join(format!("{case}_gpu.png"));
     let (w, h) = (WIDTH.to_string(), HEIGHT.to_string());
     run(
-        Command::new(&node)
-            .current_dir(&viewer)
+        Command::new(node)
+            .current_dir(viewer)
             // 2x2 ordered supersampling, the CPU's --spp 4 pattern (parity.mjs's default).
             .env("PARITY_SUPERSAMPLE", "2")
             .arg(viewer.join("parity.mjs"))
             .args([glb.as_os_str(), gpu_png.as_os_str()])
-            .args([w.as_str(), h.as_str(), EYE, AT, FOV, LIGHT_DIR]),
+            .args([w.as_str(), h.as_str(), eye, AT, FOV, LIGHT_DIR]),
         "node tools/viewer/parity.mjs",
     );
 
@@ -151,7 +155,7 @@ fn browser_matches_cpu_renderer() {
     let count = diffs[0].len();
     assert!(
         count > (WIDTH * HEIGHT / 20) as usize,
-        "the CPU render shows almost nothing of the vase ({count} object pixels)"
+        "{case}: the CPU render shows almost nothing of the vase ({count} object pixels)"
     );
     let mut report = Vec::new();
     let mut ok = true;
@@ -162,24 +166,74 @@ fn browser_matches_cpu_renderer() {
         let max = *channel.last().unwrap();
         ok &= mean <= MAX_MEAN && p99 <= MAX_P99;
         report.push(format!(
-            "{}: mean {mean:.3}/255 (max {MAX_MEAN}), p99 {p99}/255 (max {MAX_P99}), max {max}/255",
+            "  {}: mean {mean:.3}/255 (max {MAX_MEAN}), p99 {p99}/255 (max {MAX_P99}), max {max}/255",
             ["red", "green", "blue"][k]
         ));
     }
-    let report = report.join("\n");
-    eprintln!("browser parity over {count} object pixels:\n{report}");
-    if !ok {
-        let failures = test_output_root().join("failures/browser_parity");
-        std::fs::create_dir_all(&failures).unwrap();
-        std::fs::copy(&cpu_png, failures.join("cpu.png")).unwrap();
-        std::fs::copy(&gpu_png, failures.join("gpu.png")).unwrap();
-        difference
-            .save(failures.join("difference_x8.png"))
-            .expect("the difference image is written");
-        panic!(
-            "the browser render differs from the CPU render over {count} object pixels:\n{report}\n\
-             images (cpu.png, gpu.png, difference_x8.png) in {}",
-            failures.display()
-        );
+    let report = format!("{case} over {count} object pixels:\n{}", report.join("\n"));
+    if ok {
+        return Ok(report);
     }
+    let failures = test_output_root().join("failures/browser_parity");
+    std::fs::create_dir_all(&failures).unwrap();
+    std::fs::copy(&cpu_png, failures.join(format!("{case}_cpu.png"))).unwrap();
+    std::fs::copy(&gpu_png, failures.join(format!("{case}_gpu.png"))).unwrap();
+    difference
+        .save(failures.join(format!("{case}_difference_x8.png")))
+        .expect("the difference image is written");
+    Err(format!(
+        "{report}\nimages ({case}_cpu.png, {case}_gpu.png, {case}_difference_x8.png) in {}",
+        failures.display()
+    ))
+}
+
+#[test]
+fn browser_matches_cpu_renderer() {
+    let root = workspace_root();
+    let viewer = root.join("tools/viewer");
+    let node = require_tools(&viewer);
+    let glb = baked_demo();
+
+    // The side view: 10° from the view-dependent side pattern's eye, where eq. 4 gives it
+    // weight 0.52, so the browser must blend it exactly as the CPU does. First make sure
+    // the pattern really shows there (the comparison would pass without it otherwise).
+    let dir = glb.parent().unwrap();
+    let with_pattern = dir.join("side_check_with.png");
+    let without_pattern = dir.join("side_check_without.png");
+    cpu_render(&glb, &with_pattern, SIDE_EYE, &[]);
+    cpu_render(
+        &glb,
+        &without_pattern,
+        SIDE_EYE,
+        &["--view-cutoff", "0.9999"],
+    );
+    let (a, b) = (load_rgb(&with_pattern), load_rgb(&without_pattern));
+    let changed = a
+        .pixels()
+        .zip(b.pixels())
+        .filter(|(p, q)| (0..3).any(|k| p[k].abs_diff(q[k]) > 16))
+        .count();
+    eprintln!("the side pattern changes {changed} pixels of the side view");
+    assert!(
+        changed > 500,
+        "the side pattern shows in only {changed} pixels"
+    );
+
+    let mut reports = Vec::new();
+    let mut failed = false;
+    for (case, eye) in [("front", EYE), ("side_pattern", SIDE_EYE)] {
+        match compare_case(&node, &viewer, &glb, case, eye) {
+            Ok(report) => reports.push(report),
+            Err(report) => {
+                failed = true;
+                reports.push(report);
+            }
+        }
+    }
+    let reports = reports.join("\n");
+    eprintln!("browser parity:\n{reports}");
+    assert!(
+        !failed,
+        "the browser render differs from the CPU render:\n{reports}"
+    );
 }

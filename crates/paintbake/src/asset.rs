@@ -118,14 +118,17 @@ impl BakedAsset {
                     .as_f64()
                     .ok_or_else(|| error(format!("{what}: a shade level lacks `shade`")))?
                     as f32;
-                let index = level["texture"]["index"].as_u64().ok_or_else(|| {
-                    error(format!("{what}: a shade level lacks `texture.index`"))
-                })?;
-                let (bytes, name) = image_bytes(index)?;
-                let image = LinearImage::decode(&bytes, &path.join(&name), Encoding::Srgb)?;
+                let index = level["texture"]["index"]
+                    .as_u64()
+                    .ok_or_else(|| error(format!("{what}: a shade level lacks `texture.index`")))?;
                 levels.push(ShadeLevel {
                     shade,
-                    atlas: MipChain::new(image),
+                    atlas: read_chain(
+                        &mut image_bytes,
+                        index,
+                        &level["texture"]["mipLevels"],
+                        Encoding::Srgb,
+                    )?,
                 });
             }
             if levels.is_empty() {
@@ -136,7 +139,12 @@ impl BakedAsset {
         };
         let levels = read_levels(&ext["shadeLevels"], "the extension")?;
         let mut view_specs = Vec::new();
-        for (k, view) in ext["viewPaintings"].as_array().into_iter().flatten().enumerate() {
+        for (k, view) in ext["viewPaintings"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .enumerate()
+        {
             let what = format!("viewPaintings[{k}]");
             let vec3 = |field: &str| -> Result<Vec3> {
                 let v: Option<Vec<f32>> = serde_json::from_value(view[field].clone()).ok();
@@ -202,16 +210,17 @@ impl BakedAsset {
         }
 
         let mut views = Vec::new();
-        for (name, eye, at, cutoff, falloff, mask_index, levels) in view_specs {
-            let (bytes, file) = image_bytes(mask_index)?;
-            let mask = LinearImage::decode(&bytes, &path.join(&file), Encoding::Linear)?;
+        for (k, (name, eye, at, cutoff, falloff, mask_index, levels)) in
+            view_specs.into_iter().enumerate()
+        {
+            let mips = &ext["viewPaintings"][k]["maskTexture"]["mipLevels"];
             views.push(AssetView {
                 name,
                 eye,
                 at,
                 cutoff,
                 falloff,
-                mask: MipChain::new(mask),
+                mask: read_chain(&mut image_bytes, mask_index, mips, Encoding::Linear)?,
                 levels,
             });
         }
@@ -247,6 +256,34 @@ impl BakedAsset {
     pub fn shades(&self) -> Vec<f32> {
         self.levels.iter().map(|l| l.shade).collect()
     }
+}
+
+/// The mip chain of texture `index`: its own level 0 and, when the entry lists
+/// `mipLevels` (a custom chain, docs/conventions.md), those textures as levels 1..;
+/// otherwise the automatic box chain a viewer's generateMipmap makes.
+fn read_chain(
+    image_bytes: &mut impl FnMut(u64) -> Result<(Vec<u8>, String)>,
+    index: u64,
+    mip_levels: &Value,
+    encoding: Encoding,
+) -> Result<MipChain> {
+    let mut decode = |index: u64| -> Result<LinearImage> {
+        let (bytes, name) = image_bytes(index)?;
+        LinearImage::decode(&bytes, Path::new(&name), encoding)
+    };
+    let base = decode(index)?;
+    let Some(entries) = mip_levels.as_array() else {
+        return Ok(MipChain::new(base));
+    };
+    let mut levels = vec![base];
+    for entry in entries {
+        let index = entry["index"].as_u64().ok_or_else(|| Error::Image {
+            file: Path::new("mipLevels").to_path_buf(),
+            message: "a mip level lacks `index`".into(),
+        })?;
+        levels.push(decode(index)?);
+    }
+    Ok(MipChain::from_levels(levels))
 }
 
 /// The KHR_lights_punctual lights placed by the default scene's nodes, with paintbake's

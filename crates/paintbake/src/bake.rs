@@ -96,6 +96,8 @@ pub struct ViewAtlas {
     /// The painting's own shade values, each with its un-premultiplied colour (filled from
     /// neighbours where the mask is 0, so filtering never shows holes).
     pub levels: Vec<ShadeAtlas>,
+    /// Levels 1.. of the mask's custom chain, like [`ShadeAtlas::mips`].
+    pub mask_mips: Vec<Vec<f32>>,
 }
 
 /// One base-coat atlas: the blended paintings at one shade value.
@@ -104,6 +106,9 @@ pub struct ShadeAtlas {
     pub shade: f32,
     /// Linear RGB with alpha 1, row-major, `resolution²` texels, gutters filled.
     pub texels: Vec<Vec4>,
+    /// Levels 1.. of a custom mip chain when hand-painted levels shape it (see
+    /// [`hand_painted_chains`]); empty when the automatic chain is all there is.
+    pub mips: Vec<Vec<Vec4>>,
 }
 
 /// Per-painting figures for the report.
@@ -290,6 +295,7 @@ fn bake_view(
                 let v = values[level];
                 (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0))
             }),
+            mips: Vec::new(),
         })
         .collect();
     // Scenes always give cutoff and falloff (validated); callers building inputs by hand
@@ -306,9 +312,105 @@ fn bake_view(
             effect,
             mask,
             levels,
+            mask_mips: Vec::new(),
         },
         count,
     )
+}
+
+/// Gives `baked` custom mip chains where paintings have hand-painted levels (paper 4.1.3,
+/// Figure 2). Up to the first hand-painted level the chain is the automatic
+/// coverage-weighted one ([`crate::mips`]); from there on every atlas level L is baked
+/// afresh at resolution >> L from the paintings as they look at level L
+/// ([`PaintingImages::at_level`]: hand-painted images where given, reductions of the level
+/// above otherwise), so a hand-painted level replaces that painting's automatic
+/// down-sampling and the levels below it derive from it. Does nothing when no painting has
+/// hand-painted levels.
+pub fn hand_painted_chains(
+    geometry: &WorldGeometry,
+    texels: &TexelGeometry,
+    bvh: &SceneBvh,
+    paintings: &[PaintingInput],
+    options: &BakeOptions,
+    baked: &mut Baked,
+) {
+    let Some(first) = paintings
+        .iter()
+        .filter_map(|p| p.images.first_hand_painted_level())
+        .min()
+    else {
+        return;
+    };
+    let res = baked.resolution;
+    let count = crate::mips::level_count(res);
+    // Automatic levels above the first hand-painted one: weights are coverage.
+    let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
+    let automatic = |level0: &[Vec4], weight: &[f32]| -> Vec<Vec<Vec4>> {
+        crate::mips::coverage_chain(level0, weight, res)
+            .into_iter()
+            .skip(1)
+            .take(first.saturating_sub(1) as usize)
+            .map(|l| l.texels)
+            .collect()
+    };
+    for level in &mut baked.levels {
+        level.mips = automatic(&level.texels, &coverage);
+    }
+    for view in &mut baked.views {
+        let mask: Vec<Vec4> = view.mask.iter().map(|&m| Vec4::splat(m)).collect();
+        let surface: Vec<f32> = texels_present(texels);
+        view.mask_mips = automatic(&mask, &surface)
+            .into_iter()
+            .map(|l| l.iter().map(|v| v.x).collect())
+            .collect();
+        for level in &mut view.levels {
+            level.mips = automatic(&level.texels, &view.mask);
+        }
+    }
+    // From the first hand-painted level on: a bake per level.
+    for level in first..count {
+        let level_res = crate::mips::level_size(res, level);
+        let level_texels = TexelGeometry::rasterize(geometry, level_res);
+        let images: Vec<PaintingImages> =
+            paintings.iter().map(|p| p.images.at_level(level)).collect();
+        let inputs: Vec<PaintingInput> = paintings
+            .iter()
+            .zip(&images)
+            .map(|(p, images)| {
+                let (width, height) = images.size();
+                PaintingInput {
+                    name: p.name,
+                    kind: p.kind,
+                    view: View {
+                        width,
+                        height,
+                        ..p.view
+                    },
+                    images,
+                    view_effect: p.view_effect,
+                }
+            })
+            .collect();
+        let at_level = bake(geometry, &level_texels, bvh, &inputs, options, &|_| {});
+        for (atlas, baked_level) in baked.levels.iter_mut().zip(at_level.levels) {
+            atlas.mips.push(baked_level.texels);
+        }
+        for (view, baked_view) in baked.views.iter_mut().zip(at_level.views) {
+            view.mask_mips.push(baked_view.mask);
+            for (atlas, baked_level) in view.levels.iter_mut().zip(baked_view.levels) {
+                atlas.mips.push(baked_level.texels);
+            }
+        }
+    }
+}
+
+/// 1 for atlas positions that hold a surface texel (interior or rim), 0 for the gutter.
+fn texels_present(texels: &TexelGeometry) -> Vec<f32> {
+    texels
+        .index
+        .iter()
+        .map(|&i| if i == u32::MAX { 0.0 } else { 1.0 })
+        .collect()
 }
 
 /// The union D of the base paintings' shade values, sorted.
@@ -453,6 +555,7 @@ pub fn bake(
             ShadeAtlas {
                 shade,
                 texels: atlas,
+                mips: Vec::new(),
             }
         })
         .collect();

@@ -6,6 +6,11 @@
 //! synthesised by rendering a procedural surface colour from each camera at shade values
 //! 0, 0.5 and 1 ([`surface_colour`]); the same function evaluated at a texel's surface
 //! point is the ground truth the accuracy tests compare the baked atlases with.
+//!
+//! It also shows the paper's two other appearance controls: every base painting has a
+//! hand-painted far mip level ([`far_colour`], paper 4.1.3 and Figure 2), and a
+//! view-dependent painting puts gold dots on the side seen from the right (paper 4.1.2 and
+//! Figure 1).
 
 use std::f32::consts::{PI, TAU};
 use std::path::{Path, PathBuf};
@@ -20,8 +25,8 @@ use crate::io::write_all_atomic;
 use crate::mesh::Mesh;
 use crate::render::render_view;
 use crate::scene::{
-    AtlasSection, CameraSpec, PaintingKind, PaintingSpec, SceneFile, ShadeSpec, ShadingSection,
-    UvSource,
+    AtlasSection, CameraSpec, MipSpec, PaintingKind, PaintingSpec, SceneFile, ShadeSpec,
+    ShadingSection, UvSource,
 };
 use crate::visibility::{BvhPreset, SceneBvh, View};
 
@@ -35,6 +40,14 @@ pub struct DemoOptions {
     pub resolution: u32,
     /// Around-the-axis segments of the lathe (default 96).
     pub segments: u32,
+    /// A hand-painted far mip level for every base painting and shade value (paper
+    /// 4.1.3, Figure 2): at this level the paintings show [`far_colour`] instead of
+    /// reductions of the near paintings (default 3, a painting eight times smaller).
+    pub far_level: Option<u32>,
+    /// A view-dependent painting from the right side (paper Figure 1): a pattern of gold
+    /// dots ([`pattern_mask`], [`pattern_colour`]) that only shows near that view
+    /// (default on).
+    pub side_pattern: bool,
 }
 
 impl Default for DemoOptions {
@@ -43,6 +56,8 @@ impl Default for DemoOptions {
             painting_size: 768,
             resolution: 1024,
             segments: 96,
+            far_level: Some(3),
+            side_pattern: true,
         }
     }
 }
@@ -54,6 +69,7 @@ impl DemoOptions {
             painting_size: 256,
             resolution: 256,
             segments: 48,
+            ..Default::default()
         }
     }
 }
@@ -198,6 +214,45 @@ pub fn surface_colour(p: Vec3, shade: f32) -> Vec3 {
     }
 }
 
+/// The hand-painted far colour at shade value `shade`: what the artist paints for the
+/// vase seen from afar (paper Figure 2): the broad bands only, in a simplified, warmer
+/// palette that no down-sampling of the near paintings would produce.
+pub fn far_colour(p: Vec3, shade: f32) -> Vec3 {
+    let bands = 0.5 + 0.5 * (TAU * p.y / 0.25).sin();
+    let lit = Vec3::new(0.92, 0.78, 0.30).lerp(Vec3::new(0.55, 0.25, 0.45), bands);
+    let dark = lit * 0.15 + Vec3::new(0.02, 0.01, 0.03);
+    dark.lerp(lit, shade.clamp(0.0, 1.0))
+}
+
+/// The side pattern's mask at a surface point: round dots on a grid in height and angle
+/// around the vase's axis (1 inside a dot, a soft edge, 0 between dots).
+pub fn pattern_mask(p: Vec3) -> f32 {
+    let cell = 0.08;
+    let u = p.z.atan2(p.x) * 0.25 / cell;
+    let v = p.y / cell;
+    let (du, dv) = (u - u.round(), v - v.round());
+    let distance = (du * du + dv * dv).sqrt() * cell;
+    ((0.026 - distance) / 0.006).clamp(0.0, 1.0)
+}
+
+/// The side pattern's colour at shade value `shade`: gold.
+pub fn pattern_colour(shade: f32) -> Vec3 {
+    Vec3::new(0.10, 0.07, 0.01).lerp(Vec3::new(0.95, 0.72, 0.12), shade.clamp(0.0, 1.0))
+}
+
+/// The side pattern's view: the right-hand side camera; cutoff d_m = 0.9 (it vanishes
+/// about 26° away) and falloff f = 4.
+pub fn side_pattern_view() -> DemoView {
+    let c = demo_target();
+    DemoView {
+        name: "side_pattern",
+        eye: c + Vec3::X * 3.2,
+        at: c,
+        up: Vec3::Y,
+        layer: 0,
+    }
+}
+
 /// A demo painting camera.
 #[derive(Clone, Copy, Debug)]
 pub struct DemoView {
@@ -296,7 +351,7 @@ pub fn write_painted_scene(
                 layer: v.layer,
                 occlusion: true,
             };
-            SHADES
+            let mut images = SHADES
                 .iter()
                 .map(|&shade| {
                     let image = render_view(
@@ -309,7 +364,28 @@ pub fn write_painted_scene(
                     let png = encode_png_srgb(&image.pixels, size, size)?;
                     Ok((format!("{}_{}.png", v.name, shade_label(shade)), png))
                 })
-                .collect::<Result<Vec<_>>>()
+                .collect::<Result<Vec<_>>>()?;
+            if let Some(level) = options.far_level {
+                // The far level is painted at the painting's size halved `level` times.
+                let far = crate::mips::level_size(size, level);
+                let far_view = View {
+                    width: far,
+                    height: far,
+                    ..view
+                };
+                for &shade in &SHADES {
+                    let image = render_view(
+                        &bvh,
+                        &geometry,
+                        &far_view,
+                        &|p, _| far_colour(p, shade),
+                        Vec3::splat(0.18),
+                    );
+                    let png = encode_png_srgb(&image.pixels, far, far)?;
+                    images.push((format!("{}_{}_far.png", v.name, shade_label(shade)), png));
+                }
+            }
+            Ok(images)
         })
         .collect::<Result<_>>()?;
 
@@ -323,6 +399,18 @@ pub fn write_painted_scene(
                 image: file.clone(),
             })
             .collect();
+        let mips = match options.far_level {
+            Some(level) => SHADES
+                .iter()
+                .zip(&images[SHADES.len()..])
+                .map(|(&value, (file, _))| MipSpec {
+                    level,
+                    value,
+                    image: file.clone(),
+                })
+                .collect(),
+            None => Vec::new(),
+        };
         for (file, png) in images {
             files.push((dir.join(file), png));
         }
@@ -343,9 +431,14 @@ pub fn write_painted_scene(
             shininess: None,
             cutoff: None,
             falloff: None,
-            mips: Vec::new(),
+            mips,
             occlusion: true,
         });
+    }
+    if options.side_pattern {
+        let (painting, pattern_files) = side_pattern_painting(&bvh, &geometry, size)?;
+        paintings.push(painting);
+        files.extend(pattern_files.into_iter().map(|(f, b)| (dir.join(f), b)));
     }
     let scene = SceneFile {
         mesh: "mesh.glb".into(),
@@ -370,6 +463,85 @@ pub fn write_painted_scene(
     ));
     write_all_atomic(&files)?;
     Ok(scene_path)
+}
+
+/// A file name (relative to the scene folder) and its bytes.
+type NamedFile = (String, Vec<u8>);
+
+/// The view-dependent side painting: its mask image (the dot pattern where the view sees
+/// the surface) and its colour at shades 0 and 1.
+fn side_pattern_painting(
+    bvh: &SceneBvh,
+    geometry: &crate::mesh::WorldGeometry,
+    size: u32,
+) -> Result<(PaintingSpec, Vec<NamedFile>)> {
+    let v = side_pattern_view();
+    let camera = Camera::new(
+        v.eye,
+        v.at,
+        v.up,
+        Projection::Perspective {
+            fov_y: DEMO_FOV_DEG.to_radians(),
+        },
+        1.0,
+    )
+    .expect("demo cameras are valid");
+    let view = View {
+        camera,
+        width: size,
+        height: size,
+        layer: 0,
+        occlusion: true,
+    };
+    let mask = render_view(
+        bvh,
+        geometry,
+        &view,
+        &|p, _| Vec3::splat(pattern_mask(p)),
+        Vec3::ZERO,
+    );
+    let grey: Vec<f32> = mask.pixels.iter().map(|p| p.x).collect();
+    let mut files = vec![(
+        format!("{}_mask.png", v.name),
+        crate::export::encode_png_grey(&grey, size, size)?,
+    )];
+    let mut shades = Vec::new();
+    for shade in [0.0, 1.0] {
+        let image = render_view(
+            bvh,
+            geometry,
+            &view,
+            &|_, _| pattern_colour(shade),
+            Vec3::splat(0.18),
+        );
+        let file = format!("{}_{}.png", v.name, shade_label(shade));
+        files.push((file.clone(), encode_png_srgb(&image.pixels, size, size)?));
+        shades.push(ShadeSpec {
+            value: shade,
+            image: file,
+        });
+    }
+    let painting = PaintingSpec {
+        name: v.name.to_string(),
+        kind: PaintingKind::View,
+        layer: 0,
+        camera: CameraSpec {
+            eye: v.eye.to_array(),
+            at: v.at.to_array(),
+            up: v.up.to_array(),
+            fov_y_deg: Some(DEMO_FOV_DEG),
+            ortho_height: None,
+        },
+        shades,
+        mask: Some(format!("{}_mask.png", v.name)),
+        bump: None,
+        shininess: None,
+        cutoff: Some(0.9),
+        falloff: Some(4.0),
+        mips: Vec::new(),
+        occlusion: true,
+    };
+    Ok((painting, files))
 }
 
 fn shade_label(shade: f32) -> String {

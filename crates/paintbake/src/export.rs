@@ -171,7 +171,15 @@ pub fn build(
             pngs.push(encode_png_srgb(&level.texels, res, res)?);
             pngs.len() - 1
         };
-        shade_levels.push(json!({ "shade": level.shade, "texture": { "index": texture } }));
+        let mut entry = json!({ "shade": level.shade, "texture": { "index": texture } });
+        add_mip_levels(
+            &mut entry["texture"],
+            &mut pngs,
+            &level.mips,
+            res,
+            encode_png_srgb,
+        )?;
+        shade_levels.push(entry);
     }
     pngs.push(encode_png_grey(&coverage_values(baked), res, res)?);
     let coverage_texture = pngs.len() - 1;
@@ -194,11 +202,28 @@ pub fn build(
     let mut view_paintings = Vec::new();
     for view in &baked.views {
         pngs.push(encode_png_grey(&view.mask, res, res)?);
-        let mask_texture = pngs.len() - 1;
+        let mut mask_texture = json!({ "index": pngs.len() - 1 });
+        let mask_mips: Vec<Vec<Vec4>> = view
+            .mask_mips
+            .iter()
+            .map(|l| l.iter().map(|&m| Vec4::splat(m)).collect())
+            .collect();
+        add_mip_levels(&mut mask_texture, &mut pngs, &mask_mips, res, |t, w, h| {
+            let grey: Vec<f32> = t.iter().map(|v| v.x).collect();
+            encode_png_grey(&grey, w, h)
+        })?;
         let mut levels = Vec::new();
         for level in &view.levels {
             pngs.push(encode_png_srgb(&level.texels, res, res)?);
-            levels.push(json!({ "shade": level.shade, "texture": { "index": pngs.len() - 1 } }));
+            let mut entry = json!({ "shade": level.shade, "texture": { "index": pngs.len() - 1 } });
+            add_mip_levels(
+                &mut entry["texture"],
+                &mut pngs,
+                &level.mips,
+                res,
+                encode_png_srgb,
+            )?;
+            levels.push(entry);
         }
         view_paintings.push(json!({
             "name": view.name,
@@ -206,7 +231,7 @@ pub fn build(
             "at": view.effect.at.to_array(),
             "cutoff": view.effect.cutoff,
             "falloff": view.effect.falloff,
-            "maskTexture": { "index": mask_texture },
+            "maskTexture": mask_texture,
             "shadeLevels": levels,
         }));
     }
@@ -290,6 +315,30 @@ pub fn build(
         },
         pngs,
     ))
+}
+
+/// Adds a custom mip chain (levels 1.., each half the size of the one before) to a
+/// texture reference of the extension as `"mipLevels": [{ "index": t1 }, ...]`, one PNG texture per level, so
+/// viewers can upload exactly these levels (docs/conventions.md). Nothing for an
+/// automatic chain.
+fn add_mip_levels(
+    entry: &mut Value,
+    pngs: &mut Vec<Vec<u8>>,
+    mips: &[Vec<Vec4>],
+    res: u32,
+    encode: impl Fn(&[Vec4], u32, u32) -> Result<Vec<u8>>,
+) -> Result<()> {
+    if mips.is_empty() {
+        return Ok(());
+    }
+    let mut levels = Vec::new();
+    for (i, texels) in mips.iter().enumerate() {
+        let size = crate::mips::level_size(res, i as u32 + 1);
+        pngs.push(encode(texels, size, size)?);
+        levels.push(json!({ "index": pngs.len() - 1 }));
+    }
+    entry["mipLevels"] = Value::Array(levels);
+    Ok(())
 }
 
 /// Writes the node tree and one mesh per mesh-bearing node; primitives use `material`.

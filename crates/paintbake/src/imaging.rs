@@ -63,6 +63,26 @@ fn srgb8_table() -> &'static [f32; 256] {
 }
 
 impl LinearImage {
+    /// The next mip level: each pixel the mean of a 2×2 block (halved sides, at least 1;
+    /// a 1-pixel side reduces to itself).
+    pub fn half(&self) -> LinearImage {
+        let (w, h) = ((self.width / 2).max(1), (self.height / 2).max(1));
+        let mut next = LinearImage::filled(w, h, Vec4::ZERO);
+        for y in 0..h {
+            for x in 0..w {
+                let (x0, y0) = ((2 * x).min(self.width - 1), (2 * y).min(self.height - 1));
+                let (x1, y1) = (
+                    (2 * x + 1).min(self.width - 1),
+                    (2 * y + 1).min(self.height - 1),
+                );
+                next.pixels[(y * w + x) as usize] =
+                    (self.get(x0, y0) + self.get(x1, y0) + self.get(x0, y1) + self.get(x1, y1))
+                        * 0.25;
+            }
+        }
+        next
+    }
+
     /// A uniform image.
     pub fn filled(width: u32, height: u32, value: Vec4) -> Self {
         LinearImage {
@@ -234,6 +254,8 @@ pub struct MipChain {
 }
 
 impl MipChain {
+    /// The automatic chain: 2×2 box reductions of `base` down to 1×1 (what a GPU's
+    /// generateMipmap does, so the CPU renderer sees what a viewer shows).
     pub fn new(base: LinearImage) -> Self {
         let mut levels = vec![base];
         loop {
@@ -241,20 +263,22 @@ impl MipChain {
             if top.width == 1 && top.height == 1 {
                 break;
             }
-            let (w, h) = ((top.width / 2).max(1), (top.height / 2).max(1));
-            let mut next = LinearImage::filled(w, h, Vec4::ZERO);
-            for y in 0..h {
-                for x in 0..w {
-                    let (x0, y0) = ((2 * x).min(top.width - 1), (2 * y).min(top.height - 1));
-                    let (x1, y1) = (
-                        (2 * x + 1).min(top.width - 1),
-                        (2 * y + 1).min(top.height - 1),
-                    );
-                    next.pixels[(y * w + x) as usize] =
-                        (top.get(x0, y0) + top.get(x1, y0) + top.get(x0, y1) + top.get(x1, y1))
-                            * 0.25;
-                }
+            let next = top.half();
+            levels.push(next);
+        }
+        MipChain { levels }
+    }
+
+    /// A chain whose levels are given (hand-painted or coverage-weighted ones from the
+    /// file); finished with box reductions when it stops before 1×1.
+    pub fn from_levels(mut levels: Vec<LinearImage>) -> Self {
+        assert!(!levels.is_empty(), "a chain has a base level");
+        loop {
+            let top = levels.last().expect("at least the base level");
+            if top.width == 1 && top.height == 1 {
+                break;
             }
+            let next = top.half();
             levels.push(next);
         }
         MipChain { levels }

@@ -27,6 +27,8 @@ pub struct PaintingImages {
     /// The bump (height) image (red channel, linear: height = `shading.bump_depth` ×
     /// value), if any.
     pub bump: Option<LinearImage>,
+    /// Hand-painted mip levels (paper 4.1.3, Figure 2): (level, shade value, image).
+    pub mips: Vec<(u32, f32, LinearImage)>,
 }
 
 impl PaintingImages {
@@ -77,6 +79,12 @@ impl PaintingImages {
             .map(|m| read("bump", m, Encoding::Linear))
             .transpose()?;
 
+        let mut mips = Vec::with_capacity(spec.mips.len());
+        for (j, mip) in spec.mips.iter().enumerate() {
+            let image = read(&format!("mips[{j}].image"), &mip.image, Encoding::Srgb)?;
+            mips.push((mip.level, mip.value, image));
+        }
+
         let (reference_file, reference) = (&spec.shades[0].image, &shades[0].1);
         let check = |field: String, file: &str, image: &LinearImage| -> Result<()> {
             if same_aspect(reference, image) {
@@ -104,12 +112,16 @@ impl PaintingImages {
         if let (Some(file), Some(image)) = (&spec.bump, &bump) {
             check("bump".into(), file, image)?;
         }
+        for (j, (mip, (_, _, image))) in spec.mips.iter().zip(&mips).enumerate() {
+            check(format!("mips[{j}].image"), &mip.image, image)?;
+        }
         shades.sort_by(|a, b| a.0.total_cmp(&b.0));
         Ok(PaintingImages {
             shades,
             mask,
             shininess,
             bump,
+            mips,
         })
     }
 
@@ -121,7 +133,53 @@ impl PaintingImages {
             mask,
             shininess: None,
             bump: None,
+            mips: Vec::new(),
         }
+    }
+
+    /// The painting as seen at mip level `level` (paper 4.1.3): each shade image is the
+    /// hand-painted image of that level and value when there is one, else the box
+    /// reduction of its own previous level, so levels below a hand-painted one derive from
+    /// it. The mask is reduced automatically; bump and shininess are not needed there.
+    pub fn at_level(&self, level: u32) -> PaintingImages {
+        let shades = self
+            .shades
+            .iter()
+            .map(|(value, image)| {
+                let mut current = image.clone();
+                for l in 1..=level {
+                    current = match self.hand_painted(l, *value) {
+                        Some(painted) => painted.clone(),
+                        None => current.half(),
+                    };
+                }
+                (*value, current)
+            })
+            .collect();
+        let mask = self
+            .mask
+            .as_ref()
+            .map(|mask| (0..level).fold(mask.clone(), |current, _| current.half()));
+        PaintingImages {
+            shades,
+            mask,
+            shininess: None,
+            bump: None,
+            mips: Vec::new(),
+        }
+    }
+
+    /// The hand-painted image of `level` for shade `value`, if the artist made one.
+    pub fn hand_painted(&self, level: u32, value: f32) -> Option<&LinearImage> {
+        self.mips
+            .iter()
+            .find(|(l, v, _)| *l == level && *v == value)
+            .map(|(_, _, image)| image)
+    }
+
+    /// The lowest hand-painted level, if any.
+    pub fn first_hand_painted_level(&self) -> Option<u32> {
+        self.mips.iter().map(|(l, _, _)| *l).min()
     }
 }
 

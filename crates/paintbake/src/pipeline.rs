@@ -30,6 +30,8 @@ pub struct JobOptions {
     pub exr_dir: Option<PathBuf>,
     /// Where to write the JSON report.
     pub report: Option<PathBuf>,
+    /// Folder for every atlas as a KTX2 file with its full mip chain (for engines).
+    pub ktx2_dir: Option<PathBuf>,
     pub bake: BakeOptions,
     /// Keep every ray cast (see [`SceneBvh::take_log`]), for benchmarks.
     pub log_rays: bool,
@@ -146,15 +148,7 @@ pub fn bake_scene(
 
     let sizes: Vec<(u32, u32)> = images.iter().map(PaintingImages::size).collect();
     let views = build_views(&scene, &sizes)?;
-    // Parsed and validated, but not baked by this version: say so rather than ignore it.
-    for spec in &scene.spec.paintings {
-        if !spec.mips.is_empty() {
-            warnings.push(format!(
-                "painting '{}': hand-painted mip levels are not baked yet; they were ignored",
-                spec.name
-            ));
-        }
-    }
+    warnings.extend(mip_warnings(&scene, &images, resolution));
 
     // A normal map needs tangents of the final atlas UVs (MikkTSpace, the glTF
     // convention); without bump images no tangents are written at all.
@@ -216,9 +210,10 @@ pub fn bake_scene(
     bake_options.shininess = scene.spec.shading.shininess;
     bake_options.bump_depth = scene.spec.shading.bump_depth;
     progress.stage("baking", inputs.len() as u64);
-    let baked = bake::bake(&geometry, &texels, &bvh, &inputs, &bake_options, &|name| {
+    let mut baked = bake::bake(&geometry, &texels, &bvh, &inputs, &bake_options, &|name| {
         progress.step(name)
     });
+    bake::hand_painted_chains(&geometry, &texels, &bvh, &inputs, &bake_options, &mut baked);
     progress.done();
     timings.bake = t.elapsed().as_secs_f64();
     if baked.stats.uncovered_texels > 0 {
@@ -291,6 +286,24 @@ pub fn bake_scene(
                 export::encode_png_grey(shininess, res, res)?,
             ));
         }
+        for view in &baked.views {
+            let stem = format!("view_{}", file_safe(&view.name));
+            files.push((
+                dir.join(format!("{stem}_mask.png")),
+                export::encode_png_grey(&view.mask, res, res)?,
+            ));
+            for level in &view.levels {
+                let level_stem = format!("{stem}_shade_{:.3}", level.shade);
+                files.push((
+                    dir.join(format!("{level_stem}.exr")),
+                    export::encode_exr(&level.texels, res, res)?,
+                ));
+                files.push((
+                    dir.join(format!("{level_stem}.png")),
+                    export::encode_png_srgb(&level.texels, res, res)?,
+                ));
+            }
+        }
         if let Some(height) = &baked.height {
             let height: Vec<glam::Vec4> = height
                 .iter()
@@ -322,6 +335,9 @@ pub fn bake_scene(
             export::encode_exr(&weight, res, res)?,
         ));
     }
+    if let Some(dir) = &options.ktx2_dir {
+        files.extend(ktx2_files(dir, &baked, &texels));
+    }
     timings.export = t.elapsed().as_secs_f64();
     timings.total = total.elapsed().as_secs_f64();
 
@@ -350,6 +366,140 @@ pub fn bake_scene(
         baked,
         bvh,
     })
+}
+
+/// Every atlas of `baked` as a KTX2 file in `dir` with its full mip chain: the custom
+/// chain where hand-painted levels shaped it, else the coverage-weighted automatic one
+/// ([`crate::mips`]). Names: `shade_D.ktx2`, `view_NAME_mask.ktx2`,
+/// `view_NAME_shade_D.ktx2`, `shininess.ktx2`, `normal.ktx2`.
+fn ktx2_files(dir: &Path, baked: &bake::Baked, texels: &TexelGeometry) -> Vec<(PathBuf, Vec<u8>)> {
+    use crate::ktx2::{Encoding, encode};
+    let res = baked.resolution;
+    let chain = |level0: &[glam::Vec4], custom: &[Vec<glam::Vec4>], weight: &[f32]| {
+        let automatic = crate::mips::coverage_chain(level0, weight, res);
+        let mut levels: Vec<(u32, Vec<glam::Vec4>)> = vec![(res, level0.to_vec())];
+        for (i, level) in automatic.into_iter().enumerate().skip(1) {
+            let texels = custom.get(i - 1).cloned().unwrap_or(level.texels);
+            levels.push((level.size, texels));
+        }
+        levels
+    };
+    let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
+    let surface: Vec<f32> = texels
+        .index
+        .iter()
+        .map(|&i| if i == u32::MAX { 0.0 } else { 1.0 })
+        .collect();
+    let grey = |values: &[f32]| -> Vec<glam::Vec4> {
+        values
+            .iter()
+            .map(|&v| glam::Vec4::new(v, v, v, 1.0))
+            .collect()
+    };
+    let mut files = Vec::new();
+    for level in &baked.levels {
+        files.push((
+            dir.join(format!("shade_{:.3}.ktx2", level.shade)),
+            encode(
+                &chain(&level.texels, &level.mips, &coverage),
+                Encoding::Srgb,
+            ),
+        ));
+    }
+    for view in &baked.views {
+        let mask_mips: Vec<Vec<glam::Vec4>> = view.mask_mips.iter().map(|m| grey(m)).collect();
+        files.push((
+            dir.join(format!("view_{}_mask.ktx2", file_safe(&view.name))),
+            encode(
+                &chain(&grey(&view.mask), &mask_mips, &surface),
+                Encoding::Unorm,
+            ),
+        ));
+        for level in &view.levels {
+            files.push((
+                dir.join(format!(
+                    "view_{}_shade_{:.3}.ktx2",
+                    file_safe(&view.name),
+                    level.shade
+                )),
+                encode(
+                    &chain(&level.texels, &level.mips, &view.mask),
+                    Encoding::Srgb,
+                ),
+            ));
+        }
+    }
+    if let Some(shininess) = &baked.shininess {
+        files.push((
+            dir.join("shininess.ktx2"),
+            encode(&chain(&grey(shininess), &[], &surface), Encoding::Unorm),
+        ));
+    }
+    if let Some(normals) = &baked.normals {
+        files.push((
+            dir.join("normal.ktx2"),
+            encode(&chain(normals, &[], &surface), Encoding::Unorm),
+        ));
+    }
+    files
+}
+
+/// A painting name as a file-name part: letters, digits, '-' and '_' kept, the rest '_'.
+fn file_safe(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// Warnings about hand-painted mip levels: gaps between hand-painted levels of one shade
+/// value (the levels in between derive from the one above), images whose size is not the
+/// painting's size halved that many times (they are resampled anyway), and levels beyond
+/// the atlas's chain (ignored).
+fn mip_warnings(scene: &Scene, images: &[PaintingImages], resolution: u32) -> Vec<String> {
+    let mut warnings = Vec::new();
+    let levels = crate::mips::level_count(resolution);
+    for (spec, images) in scene.spec.paintings.iter().zip(images) {
+        let (width, height) = images.size();
+        for (j, (level, value, image)) in images.mips.iter().enumerate() {
+            if *level >= levels {
+                warnings.push(format!(
+                    "painting '{}': mips[{j}]: level {level} is beyond the {resolution}² atlas's last level {}; it is ignored",
+                    spec.name,
+                    levels - 1
+                ));
+                continue;
+            }
+            let expected = (
+                crate::mips::level_size(width, *level),
+                crate::mips::level_size(height, *level),
+            );
+            if (image.width, image.height) != expected {
+                warnings.push(format!(
+                    "painting '{}': mips[{j}]: level {level} is {}x{}, not {}x{} (the painting's size halved {level} times); it is resampled",
+                    spec.name, image.width, image.height, expected.0, expected.1
+                ));
+            }
+            let below = *level > 1 && images.hand_painted(level - 1, *value).is_none();
+            let painted_above = images
+                .mips
+                .iter()
+                .any(|(l, v, _)| *v == *value && *l < *level);
+            if below && painted_above {
+                warnings.push(format!(
+                    "painting '{}': mips[{j}]: hand-painted level {level} of shade {value} skips level {}; the levels in between derive from the hand-painted level above",
+                    spec.name,
+                    level - 1
+                ));
+            }
+        }
+    }
+    warnings
 }
 
 /// The views of a scene's paintings, given each painting's image size.

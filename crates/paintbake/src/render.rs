@@ -163,6 +163,10 @@ pub fn render_asset(
         .collect();
     let grid = (settings.spp.max(1) as f32).sqrt().ceil() as u32;
     let (w, h) = (settings.width, settings.height);
+    // Each of the grid² samples filters the atlas over its own footprint, a 1/grid pixel:
+    // supersampling is then exactly a render at grid× the size averaged down, which is
+    // what a GPU rendering at that size does (browser parity renders that way).
+    let (sample_w, sample_h) = (w * grid, h * grid);
     let atlas_size = asset.levels[0].atlas.levels[0].width as f32;
     let pixels: Vec<(Vec4, Vec4)> = (0..w * h)
         .into_par_iter()
@@ -186,8 +190,16 @@ pub fn render_asset(
                     };
                     let p = origin + direction * t;
                     let mut n = shading_normal(geometry, tri, p);
-                    let (atlas_uv, lod) =
-                        atlas_lookup(geometry, tri, p, &settings.camera, uv, w, h, atlas_size);
+                    let (atlas_uv, lod) = atlas_lookup(
+                        geometry,
+                        tri,
+                        p,
+                        &settings.camera,
+                        uv,
+                        sample_w,
+                        sample_h,
+                        atlas_size,
+                    );
                     if let Some(normal_map) = &asset.normal_map {
                         // The shader's TBN: interpolated tangent, B = w · cross(N, T).
                         let tangent = interpolate_tangent(geometry, tri, p);

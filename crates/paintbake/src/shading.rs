@@ -167,7 +167,13 @@ pub fn blend_levels(levels: &[f32], samples: &[Vec3], s: Vec3, mode: BlendMode) 
 /// The view-dependent fade w_v of a view painting with eye `painting_eye` and at point
 /// `painting_at`, seen from `eye` (paper eq. 3-4, with eq. 4's "d > 0" read as d > d_m as
 /// SPEC says): 0 up to the cutoff d_m, then ((d - d_m) / (1 - d_m))^f.
-pub fn view_weight(painting_eye: Vec3, painting_at: Vec3, cutoff: f32, falloff: f32, eye: Vec3) -> f32 {
+pub fn view_weight(
+    painting_eye: Vec3,
+    painting_at: Vec3,
+    cutoff: f32,
+    falloff: f32,
+    eye: Vec3,
+) -> f32 {
     let d = (painting_eye - painting_at)
         .normalize_or_zero()
         .dot((eye - painting_at).normalize_or_zero());
@@ -205,7 +211,11 @@ mod tests {
             let r = degrees.to_radians();
             let from = Vec3::new(r.sin(), 0.0, r.cos()) * 2.0;
             let d = r.cos();
-            let want = if d > 0.9 { ((d - 0.9) / 0.1).powf(4.0) } else { 0.0 };
+            let want = if d > 0.9 {
+                ((d - 0.9) / 0.1).powf(4.0)
+            } else {
+                0.0
+            };
             assert!((view_weight(eye, at, 0.9, 4.0, from) - want).abs() < 1e-5);
         }
         // Beyond the cutoff angle (acos 0.9 ≈ 25.8°) nothing.

@@ -30,6 +30,7 @@ fn baked() -> &'static Baked {
         let options = JobOptions {
             exr_dir: Some(dir.join("atlases")),
             report: Some(dir.join("report.json")),
+            ktx2_dir: Some(dir.join("ktx2")),
             ..Default::default()
         };
         let outcome = bake_scene(&scene_path, &glb, &options, &Quiet).expect("the demo bakes");
@@ -200,7 +201,8 @@ fn the_report_and_exr_atlases_are_written() {
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(b.dir.join("report.json")).unwrap()).unwrap();
     assert!(report["bake"]["coverage"].as_f64().unwrap() > 0.9);
-    assert_eq!(report["bake"]["paintings"].as_array().unwrap().len(), 12);
+    // Twelve base paintings and the view-dependent side pattern.
+    assert_eq!(report["bake"]["paintings"].as_array().unwrap().len(), 13);
     assert!(report["timings"]["total"].as_f64().unwrap() > 0.0);
     assert!(report["mesh"]["triangles"].as_u64().unwrap() > 10_000);
     let exr = image::open(b.dir.join("atlases/shade_1.000.exr"))
@@ -217,4 +219,140 @@ fn the_report_and_exr_atlases_are_written() {
     }
     assert_eq!(exr.width(), res);
     assert!(b.dir.join("atlases/coverage.png").is_file());
+    assert!(b.dir.join("atlases/view_side_pattern_mask.png").is_file());
+    assert!(
+        b.dir
+            .join("atlases/view_side_pattern_shade_1.000.exr")
+            .is_file()
+    );
+}
+
+/// Renders the demo asset at shade 1 everywhere (ambient 1, no lights, so the lit level
+/// shows unlit by the lerp) from the framing camera, `size` pixels square; returns, over
+/// pixels fully on the object, the mean |render - far colour| and |render - near colour|
+/// at each pixel's surface point, and the mean level of detail.
+fn far_and_near_error(size: u32) -> (f32, f32, usize) {
+    use glam::{Vec2, Vec3};
+    use paintbake::asset::BakedAsset;
+    use paintbake::demo::far_colour;
+    use paintbake::render::{RenderSettings, framing_camera, render_asset};
+    use paintbake::shading::Lighting;
+    use paintbake::visibility::SceneBvh;
+    let asset = BakedAsset::load(&baked().glb).unwrap();
+    let bvh = SceneBvh::build(&asset.geometry, Default::default());
+    let camera = framing_camera(&asset.geometry, 1.0, 30.0, 30.0);
+    let settings = RenderSettings {
+        width: size,
+        height: size,
+        camera,
+        lighting: Lighting {
+            ambient: Vec3::ONE,
+            lights: Vec::new(),
+        },
+        spp: 4,
+        background: Vec3::ZERO,
+    };
+    let frame = render_asset(&asset, &bvh, &settings);
+    let (mut far, mut near, mut count) = (0.0, 0.0, 0);
+    for y in 0..size {
+        for x in 0..size {
+            let pixel = frame.colour.get(x, y);
+            if pixel.w < 1.0 {
+                continue;
+            }
+            let uv = Vec2::new(
+                (x as f32 + 0.5) / size as f32,
+                (y as f32 + 0.5) / size as f32,
+            );
+            let (origin, direction) = camera.ray(uv);
+            let Some((_, t)) = bvh.closest_front_hit(origin, direction, f32::INFINITY) else {
+                continue;
+            };
+            let p = origin + direction * t;
+            far += (pixel.truncate() - far_colour(p, 1.0)).abs().max_element();
+            near += (pixel.truncate() - surface_colour(p, 1.0))
+                .abs()
+                .max_element();
+            count += 1;
+        }
+    }
+    (far / count as f32, near / count as f32, count)
+}
+
+#[test]
+fn the_hand_painted_far_level_shows_from_afar_and_the_base_level_near() {
+    // 64 pixels across the frame: about 10 atlas texels per pixel, mip level 3 to 4, the
+    // hand-painted level and the ones derived from it. 640 pixels: about one texel per
+    // pixel, level 0. The far error is not zero because coarse levels blur the far
+    // colour's bands, which the point comparison does not; the near colour is what a
+    // missing far level would show, 5× further off.
+    let (far_to_far, far_to_near, far_pixels) = far_and_near_error(64);
+    let (near_to_far, near_to_near, near_pixels) = far_and_near_error(640);
+    println!(
+        "far (64²): mean |render - hand-painted far colour| {far_to_far:.4}, |render - near colour| {far_to_near:.4} over {far_pixels} pixels"
+    );
+    println!(
+        "near (640²): mean |render - hand-painted far colour| {near_to_far:.4}, |render - near colour| {near_to_near:.4} over {near_pixels} pixels"
+    );
+    assert!(
+        far_to_far < 0.06 && far_to_far * 3.0 < far_to_near,
+        "from afar the far level shows"
+    );
+    assert!(
+        near_to_near < 0.05 && near_to_near * 3.0 < near_to_far,
+        "near, the base level shows"
+    );
+}
+
+#[test]
+fn ktx2_files_hold_every_level_of_every_atlas() {
+    use paintbake::ktx2::level_bytes;
+    let b = baked();
+    let baked = &b.outcome.baked;
+    let res = baked.resolution;
+    for level in &baked.levels {
+        let path = b.dir.join(format!("ktx2/shade_{:.3}.ktx2", level.shade));
+        let bytes = std::fs::read(&path).unwrap();
+        let reader = ktx2::Reader::new(&bytes[..]).expect("the KTX2 file parses");
+        let header = reader.header();
+        assert_eq!((header.pixel_width, header.pixel_height), (res, res));
+        assert_eq!(header.format, Some(ktx2::Format::R8G8B8A8_SRGB));
+        assert_eq!(
+            reader.transfer_function(),
+            Some(ktx2::TransferFunction::SRGB)
+        );
+        let levels: Vec<_> = reader.levels().collect();
+        assert_eq!(
+            levels.len() as u32,
+            paintbake::mips::level_count(res),
+            "a full chain"
+        );
+        assert_eq!(
+            levels[0].data,
+            level_bytes(&level.texels, paintbake::ktx2::Encoding::Srgb)
+        );
+        // The demo's far level makes every chain custom: levels 1.. are the baked ones.
+        assert_eq!(level.mips.len() + 1, levels.len());
+        for (i, (file, baked)) in levels[1..].iter().zip(&level.mips).enumerate() {
+            let size = paintbake::mips::level_size(res, i as u32 + 1);
+            assert_eq!(file.data.len() as u32, size * size * 4, "level {}", i + 1);
+            assert_eq!(
+                file.data,
+                level_bytes(baked, paintbake::ktx2::Encoding::Srgb),
+                "level {}",
+                i + 1
+            );
+        }
+    }
+    let views = std::fs::read_dir(b.dir.join("ktx2"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with("view_")
+        })
+        .count();
+    assert_eq!(views, 3, "the side pattern's mask and two shade levels");
 }

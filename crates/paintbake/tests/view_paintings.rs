@@ -46,7 +46,11 @@ fn shade(value: f32, image: &str) -> ShadeSpec {
 /// Bakes the two-shade sphere, with the uniform view painting from +X when `with_view`.
 fn bake(name: &str, with_view: bool) -> PathBuf {
     let dir = support::scratch_dir(name);
-    std::fs::write(dir.join("mesh.glb"), mesh_glb(&uv_sphere(48, RADIUS)).unwrap()).unwrap();
+    std::fs::write(
+        dir.join("mesh.glb"),
+        mesh_glb(&uv_sphere(48, RADIUS)).unwrap(),
+    )
+    .unwrap();
     for (file, colour) in [("dark.png", DARK), ("lit.png", LIT), ("view.png", VIEW)] {
         image::RgbImage::from_pixel(128, 128, image::Rgb(colour))
             .save(dir.join(file))
@@ -165,7 +169,10 @@ fn well_seen_pixels(eye: Vec3) -> Vec<(u32, u32)> {
     let mut pixels = Vec::new();
     for y in 0..SIZE {
         for x in 0..SIZE {
-            let uv = Vec2::new((x as f32 + 0.5) / SIZE as f32, (y as f32 + 0.5) / SIZE as f32);
+            let uv = Vec2::new(
+                (x as f32 + 0.5) / SIZE as f32,
+                (y as f32 + 0.5) / SIZE as f32,
+            );
             let (o, d) = camera.ray(uv);
             let b = o.dot(d);
             let disc = b * b - (o.length_squared() - RADIUS * RADIUS);
@@ -186,7 +193,11 @@ fn a_view_painting_replaces_fades_and_vanishes_as_equation_4_says() {
     let with_view = BakedAsset::load(&bake("view_painting", true)).unwrap();
     let base_only = BakedAsset::load(&bake("view_painting_base", false)).unwrap();
     assert_eq!(with_view.views.len(), 1, "viewPaintings is read back");
-    assert_eq!(base_only.views.len(), 0, "no viewPaintings without view paintings");
+    assert_eq!(
+        base_only.views.len(),
+        0,
+        "no viewPaintings without view paintings"
+    );
     let view_colour = linear(VIEW);
 
     // From its own eye: the view colour where the mask is 1.
@@ -198,8 +209,14 @@ fn a_view_painting_replaces_fades_and_vanishes_as_equation_4_says() {
         .map(|&(x, y)| (own.get(x, y).truncate() - view_colour).abs().max_element())
         .sum::<f32>()
         / pixels.len() as f32;
-    println!("own eye: mean |render - view colour| {mean:.5} over {} pixels", pixels.len());
-    assert!(mean < 2.0 / 255.0, "own-eye render differs from the view painting: {mean}");
+    println!(
+        "own eye: mean |render - view colour| {mean:.5} over {} pixels",
+        pixels.len()
+    );
+    assert!(
+        mean < 2.0 / 255.0,
+        "own-eye render differs from the view painting: {mean}"
+    );
 
     // In between: the weight recovered from the render follows eq. 4; beyond the cutoff
     // (acos 0.9 ≈ 25.8°) the render equals the base-only render.
@@ -229,7 +246,10 @@ fn a_view_painting_replaces_fades_and_vanishes_as_equation_4_says() {
                 .iter()
                 .map(|&(x, y)| (mixed.get(x, y) - base.get(x, y)).abs().max_element())
                 .fold(0.0, f32::max);
-            assert_eq!(diff, 0.0, "{degrees}°: beyond the cutoff the render is the base");
+            assert_eq!(
+                diff, 0.0,
+                "{degrees}°: beyond the cutoff the render is the base"
+            );
         }
     }
 }
