@@ -253,3 +253,72 @@ fn a_view_painting_replaces_fades_and_vanishes_as_equation_4_says() {
         }
     }
 }
+
+#[test]
+fn hand_painted_levels_that_skip_levels_are_warned_about() {
+    use paintbake::scene::MipSpec;
+    let glb = bake("mip_warnings", false);
+    let dir = glb.parent().unwrap();
+    // Levels 1 and 3 of the lit image of painting "px" painted, level 2 not; and a level
+    // 3 image of the wrong size.
+    for (file, size) in [
+        ("lit_l1.png", 64),
+        ("lit_l3.png", 16),
+        ("lit_l3_big.png", 20),
+    ] {
+        image::RgbImage::from_pixel(size, size, image::Rgb([255, 0, 0]))
+            .save(dir.join(file))
+            .unwrap();
+    }
+    let mut scene = paintbake::scene::Scene::load(&dir.join("scene.toml"))
+        .unwrap()
+        .spec;
+    scene.paintings[0].mips = vec![
+        MipSpec {
+            level: 1,
+            value: 1.0,
+            image: "lit_l1.png".into(),
+        },
+        MipSpec {
+            level: 3,
+            value: 1.0,
+            image: "lit_l3.png".into(),
+        },
+    ];
+    scene.paintings[1].mips = vec![MipSpec {
+        level: 3,
+        value: 1.0,
+        image: "lit_l3_big.png".into(),
+    }];
+    std::fs::write(dir.join("mips.toml"), scene.to_toml()).unwrap();
+    let outcome = bake_scene(
+        &dir.join("mips.toml"),
+        &dir.join("mips.glb"),
+        &JobOptions::default(),
+        &Quiet,
+    )
+    .expect("the scene bakes");
+    let warnings = outcome.report.warnings.join("\n");
+    println!("{warnings}");
+    assert!(
+        warnings.contains("painting 'px'") && warnings.contains("skips level 2"),
+        "{warnings}"
+    );
+    assert!(
+        warnings.contains("painting 'nx'") && warnings.contains("20x20, not 16x16"),
+        "{warnings}"
+    );
+    // The custom chain reaches the file: level 1 of the lit atlas is red where px paints.
+    let asset = BakedAsset::load(&dir.join("mips.glb")).unwrap();
+    let lit = asset.levels.last().unwrap();
+    assert_eq!(lit.atlas.levels[1].width, 64);
+    let reddest = lit.atlas.levels[1]
+        .pixels
+        .iter()
+        .map(|p| p.x - p.y.max(p.z))
+        .fold(f32::MIN, f32::max);
+    assert!(
+        reddest > 0.9,
+        "the hand-painted red level shows in atlas level 1: {reddest}"
+    );
+}
