@@ -35,9 +35,10 @@ enum Command {
         /// Output .glb or .gltf.
         #[arg(short, long)]
         output: PathBuf,
-        /// Atlas width and height in texels (overrides atlas.resolution).
-        #[arg(long)]
-        resolution: Option<u32>,
+        /// Atlas width and height in texels (overrides atlas.resolution), or `auto`: from
+        /// the paintings' pixel density, so texels hold no more than the paintings do.
+        #[arg(long, value_parser = parse_resolution, value_name = "N|auto")]
+        resolution: Option<Resolution>,
         /// Also write every atlas as linear EXR and sRGB PNG, plus coverage, into DIR.
         #[arg(long, value_name = "DIR")]
         exr: Option<PathBuf>,
@@ -154,6 +155,22 @@ fn main() -> ExitCode {
     }
 }
 
+/// `--resolution N` or `--resolution auto`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Resolution {
+    Texels(u32),
+    Auto,
+}
+
+fn parse_resolution(text: &str) -> Result<Resolution, String> {
+    if text == "auto" {
+        return Ok(Resolution::Auto);
+    }
+    text.parse()
+        .map(Resolution::Texels)
+        .map_err(|_| format!("'{text}' is neither a number of texels nor 'auto'"))
+}
+
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Bake {
@@ -165,7 +182,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             ktx2,
         } => {
             let options = JobOptions {
-                resolution,
+                resolution: match resolution {
+                    Some(Resolution::Texels(n)) => Some(n),
+                    _ => None,
+                },
+                auto_resolution: resolution == Some(Resolution::Auto),
                 exr_dir: exr,
                 report,
                 ktx2_dir: ktx2,
@@ -294,6 +315,15 @@ fn bake_and_print(scene: &Path, output: &Path, options: &JobOptions) -> anyhow::
     let r = &outcome.report;
     for warning in &r.warnings {
         eprintln!("warning: {warning}");
+    }
+    if let Some(s) = &r.resolution_suggestion {
+        println!(
+            "--resolution auto: {}² (the finest painting holds {:.3} units per pixel over {:.4} units² of surface; expected atlas use {:.0}%)",
+            s.resolution,
+            s.pixel_size,
+            s.surface_area,
+            100.0 * s.utilization
+        );
     }
     println!(
         "baked {} -> {} ({}² atlas, {} shade levels, coverage {:.3}%, {} rays, {:.2} s)",

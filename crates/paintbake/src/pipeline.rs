@@ -26,6 +26,9 @@ use crate::visibility::{SceneBvh, View};
 pub struct JobOptions {
     /// Overrides `atlas.resolution`.
     pub resolution: Option<u32>,
+    /// Chooses the resolution from the paintings' pixel density instead
+    /// ([`suggest_resolution`]; `--resolution auto`). Wins over `resolution`.
+    pub auto_resolution: bool,
     /// Folder for every atlas as EXR and PNG plus the coverage image.
     pub exr_dir: Option<PathBuf>,
     /// Where to write the JSON report.
@@ -57,6 +60,9 @@ pub struct Report {
     pub scene: PathBuf,
     pub output: PathBuf,
     pub resolution: u32,
+    /// How `--resolution auto` chose `resolution`, when it did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resolution_suggestion: Option<ResolutionSuggestion>,
     pub shade_levels: Vec<f32>,
     pub mesh: MeshStats,
     pub atlas: AtlasReport,
@@ -125,15 +131,6 @@ pub fn bake_scene(
     timings.mesh = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let atlas_report = atlas::prepare(
-        &mut mesh,
-        scene.spec.atlas.uv,
-        resolution,
-        scene.spec.atlas.padding,
-    )?;
-    timings.atlas = t.elapsed().as_secs_f64();
-
-    let t = Instant::now();
     progress.stage("reading paintings", scene.spec.paintings.len() as u64);
     let images: Vec<PaintingImages> = (0..scene.spec.paintings.len())
         .into_par_iter()
@@ -145,6 +142,21 @@ pub fn bake_scene(
         .collect::<Result<_>>()?;
     progress.done();
     timings.images = t.elapsed().as_secs_f64();
+
+    let suggestion = options.auto_resolution.then(|| {
+        let sizes: Vec<(u32, u32)> = images.iter().map(PaintingImages::size).collect();
+        suggest_resolution(&scene, &mesh, &sizes)
+    });
+    let resolution = suggestion.map_or(resolution, |s| s.resolution);
+
+    let t = Instant::now();
+    let atlas_report = atlas::prepare(
+        &mut mesh,
+        scene.spec.atlas.uv,
+        resolution,
+        scene.spec.atlas.padding,
+    )?;
+    timings.atlas = t.elapsed().as_secs_f64();
 
     let sizes: Vec<(u32, u32)> = images.iter().map(PaintingImages::size).collect();
     let views = build_views(&scene, &sizes)?;
@@ -345,6 +357,7 @@ pub fn bake_scene(
         scene: scene_path.to_path_buf(),
         output: output.to_path_buf(),
         resolution,
+        resolution_suggestion: suggestion,
         shade_levels: baked.levels.iter().map(|l| l.shade).collect(),
         mesh: mesh_stats,
         atlas: atlas_report,
@@ -455,6 +468,80 @@ fn file_safe(name: &str) -> String {
             }
         })
         .collect()
+}
+
+/// An atlas resolution chosen from what the paintings hold.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ResolutionSuggestion {
+    pub resolution: u32,
+    /// The finest base painting's pixel size at its at point, scene units.
+    pub pixel_size: f32,
+    pub surface_area: f32,
+    /// The fraction of the atlas the charts are expected to fill: measured from existing
+    /// UVs, 0.5 for xatlas (docs/uv-unwrapping.md measured 47-53%).
+    pub utilization: f32,
+}
+
+/// The atlas resolution at which one texel is about the size of the finest base
+/// painting's pixel (at the painting's at point): texels = area / (pixel² × utilisation),
+/// rounded up to a power of two in 64..=8192. Finer atlases store nothing the paintings
+/// hold; coarser ones lose painted detail.
+pub fn suggest_resolution(
+    scene: &Scene,
+    mesh: &Mesh,
+    sizes: &[(u32, u32)],
+) -> ResolutionSuggestion {
+    let geometry = mesh.world();
+    let area_of = |t: &[u32; 3], p: &dyn Fn(u32) -> glam::Vec3| {
+        let [a, b, c] = t.map(p);
+        0.5 * (b - a).cross(c - a).length()
+    };
+    let surface_area: f32 = geometry
+        .triangles
+        .iter()
+        .map(|t| area_of(t, &|i| geometry.positions[i as usize]))
+        .sum();
+    let utilization = if mesh.has_uvs() && scene.spec.atlas.uv != crate::scene::UvSource::Xatlas {
+        let uv_area: f32 = geometry
+            .triangles
+            .iter()
+            .map(|t| area_of(t, &|i| geometry.uvs[i as usize].extend(0.0)))
+            .sum();
+        uv_area.clamp(0.05, 1.0)
+    } else {
+        0.5
+    };
+    let pixel_size = scene
+        .spec
+        .paintings
+        .iter()
+        .zip(sizes)
+        .filter(|(p, _)| p.kind == crate::scene::PaintingKind::Base)
+        .map(|(p, &(_, height))| {
+            let c = &p.camera;
+            let visible_height = match (c.ortho_height, c.fov_y_deg) {
+                (Some(h), _) => h,
+                (None, fov) => {
+                    let distance = (glam::Vec3::from(c.eye) - glam::Vec3::from(c.at)).length();
+                    2.0 * distance * (fov.unwrap_or(30.0).to_radians() * 0.5).tan()
+                }
+            };
+            visible_height / height.max(1) as f32
+        })
+        .fold(f32::INFINITY, f32::min);
+    let texels = surface_area / (pixel_size * pixel_size * utilization);
+    let side = texels.sqrt();
+    let resolution = if side.is_finite() {
+        (side.ceil() as u32).clamp(64, 8192).next_power_of_two()
+    } else {
+        scene.spec.atlas.resolution
+    };
+    ResolutionSuggestion {
+        resolution,
+        pixel_size,
+        surface_area,
+        utilization,
+    }
 }
 
 /// Warnings about hand-painted mip levels: gaps between hand-painted levels of one shade
