@@ -322,8 +322,8 @@ fn bake_view(
 /// Figure 2). Up to the first hand-painted level the chain is the automatic
 /// coverage-weighted one ([`crate::mips`]); from there on every atlas level L is baked
 /// afresh at resolution >> L from the paintings as they look at level L
-/// ([`PaintingImages::at_level`]: hand-painted images where given, reductions of the level
-/// above otherwise), so a hand-painted level replaces that painting's automatic
+/// ([`PaintingImages::next_level`]: hand-painted images where given, reductions of the
+/// level above otherwise), so a hand-painted level replaces that painting's automatic
 /// down-sampling and the levels below it derive from it. Does nothing when no painting has
 /// hand-painted levels.
 pub fn hand_painted_chains(
@@ -367,12 +367,23 @@ pub fn hand_painted_chains(
             level.mips = automatic(&level.texels, &view.mask);
         }
     }
-    // From the first hand-painted level on: a bake per level.
-    for level in first..count {
+    // From the first hand-painted level on: a bake per level. The paintings' own levels
+    // are derived level by level, each from the one above.
+    let mut images: Vec<PaintingImages> = Vec::new();
+    for level in 1..count {
+        images = paintings
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                p.images
+                    .next_level(level, images.get(i).unwrap_or(p.images))
+            })
+            .collect();
+        if level < first {
+            continue;
+        }
         let level_res = crate::mips::level_size(res, level);
         let level_texels = TexelGeometry::rasterize(geometry, level_res);
-        let images: Vec<PaintingImages> =
-            paintings.iter().map(|p| p.images.at_level(level)).collect();
         let inputs: Vec<PaintingInput> = paintings
             .iter()
             .zip(&images)

@@ -137,32 +137,26 @@ impl PaintingImages {
         }
     }
 
-    /// The painting as seen at mip level `level` (paper 4.1.3): each shade image is the
-    /// hand-painted image of that level and value when there is one, else the box
-    /// reduction of its own previous level, so levels below a hand-painted one derive from
-    /// it. The mask is reduced automatically; bump and shininess are not needed there.
-    pub fn at_level(&self, level: u32) -> PaintingImages {
-        let shades = self
+    /// The painting as seen at mip level `level` (paper 4.1.3), given how it looks at
+    /// `level - 1` (`self` itself for level 1): each shade image is the hand-painted image
+    /// of that level and value when there is one, else the box reduction of the level
+    /// above, so levels below a hand-painted one derive from it. The mask is reduced
+    /// automatically; bump and shininess are not needed there.
+    pub fn next_level(&self, level: u32, above: &PaintingImages) -> PaintingImages {
+        let shades = above
             .shades
             .iter()
             .map(|(value, image)| {
-                let mut current = image.clone();
-                for l in 1..=level {
-                    current = match self.hand_painted(l, *value) {
-                        Some(painted) => painted.clone(),
-                        None => current.half(),
-                    };
-                }
-                (*value, current)
+                let image = match self.hand_painted(level, *value) {
+                    Some(painted) => painted.clone(),
+                    None => image.half(),
+                };
+                (*value, image)
             })
             .collect();
-        let mask = self
-            .mask
-            .as_ref()
-            .map(|mask| (0..level).fold(mask.clone(), |current, _| current.half()));
         PaintingImages {
             shades,
-            mask,
+            mask: above.mask.as_ref().map(LinearImage::half),
             shininess: None,
             bump: None,
             mips: Vec::new(),
