@@ -101,9 +101,16 @@ enum Command {
         /// Atlas resolutions to bake at.
         #[arg(long, value_delimiter = ',', default_values_t = [1024u32, 2048])]
         resolutions: Vec<u32>,
+        /// BVH build presets to run each resolution with (fastest_build, very_fast_build,
+        /// fast_build, medium_build, slow_build).
+        #[arg(long, value_delimiter = ',', default_values = ["medium_build"], value_parser = parse_preset)]
+        bvh: Vec<paintbake::visibility::BvhPreset>,
         /// Also write the figures as JSON here.
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
+        /// Also write the figures as CSV here.
+        #[arg(long, value_name = "FILE")]
+        csv: Option<PathBuf>,
     },
 }
 
@@ -254,7 +261,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench {
             scene,
             resolutions,
+            bvh,
             json,
+            csv,
         } => {
             let work = std::env::temp_dir().join(format!("paintbake-bench-{}", std::process::id()));
             let (scene, demo) = match scene {
@@ -270,15 +279,46 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 resolutions,
                 rayon_threads()
             );
-            let runs = paintbake::bench::run(&scene, &resolutions, demo, &work)?;
+            let runs =
+                paintbake::bench::run(&scene, &resolutions, &bvh, demo, &work, &peak_memory)?;
             print!("{}", paintbake::bench::table(&runs));
             if let Some(path) = json {
                 paintbake::io::write_atomic(&path, &serde_json::to_vec_pretty(&runs)?)?;
+            }
+            if let Some(path) = csv {
+                paintbake::io::write_atomic(&path, paintbake::bench::csv(&runs).as_bytes())?;
             }
             let _ = std::fs::remove_dir_all(&work);
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Linux's peak resident set size (VmHWM), reset by writing 5 to /proc/self/clear_refs;
+/// `None` where /proc does not offer it.
+fn peak_memory(reset: bool) -> Option<u64> {
+    if reset {
+        std::fs::write("/proc/self/clear_refs", "5").ok()?;
+        return None;
+    }
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+fn parse_preset(text: &str) -> Result<paintbake::visibility::BvhPreset, String> {
+    use paintbake::visibility::BvhPreset as P;
+    [
+        P::FastestBuild,
+        P::VeryFastBuild,
+        P::FastBuild,
+        P::MediumBuild,
+        P::SlowBuild,
+    ]
+    .into_iter()
+    .find(|p| paintbake::bench::preset_name(*p) == text)
+    .ok_or_else(|| format!("unknown BVH preset '{text}'"))
 }
 
 fn rayon_threads() -> usize {
