@@ -331,6 +331,19 @@ impl Scene {
 
     /// Validates a parsed scene; `path` is where it lives (relative paths resolve there).
     pub fn validate(spec: SceneFile, path: &Path) -> Result<Self> {
+        Scene::validate_with(spec, path, true)
+    }
+
+    /// Reads a scene like [`Scene::load`], except that painting images (shades, masks,
+    /// bump, shininess, mips) need not exist yet: `paintbake template` creates missing
+    /// ones and `paintbake coverage` counts them as unpainted. The mesh must exist.
+    pub fn load_allowing_missing_images(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let spec = SceneFile::parse(&text, path)?;
+        Scene::validate_with(spec, path, false)
+    }
+
+    fn validate_with(spec: SceneFile, path: &Path, images_must_exist: bool) -> Result<Self> {
         let dir = path.parent().unwrap_or(Path::new("."));
         let err = |painting: Option<&str>, field: String, message: String| {
             scene_error(path, painting.map(str::to_string), &field, message)
@@ -349,6 +362,15 @@ impl Scene {
         };
 
         exists("mesh".into(), None, &spec.mesh)?;
+        // Painting images are checked only when they must exist; the closure keeps the
+        // checks below in one form either way.
+        let image_exists = |field: String, painting: Option<&str>, file: &str| -> Result<()> {
+            if images_must_exist {
+                exists(field, painting, file)
+            } else {
+                Ok(())
+            }
+        };
         let atlas = &spec.atlas;
         if !(16..=MAX_RESOLUTION).contains(&atlas.resolution) {
             return Err(err(
@@ -436,7 +458,7 @@ impl Scene {
                     ));
                 }
                 seen.push(shade.value);
-                exists(at(&format!("shades[{j}].image")), name, &shade.image)?;
+                image_exists(at(&format!("shades[{j}].image")), name, &shade.image)?;
             }
             for (field, file) in [
                 ("mask", &p.mask),
@@ -444,7 +466,7 @@ impl Scene {
                 ("shininess", &p.shininess),
             ] {
                 if let Some(file) = file {
-                    exists(at(field), name, file)?;
+                    image_exists(at(field), name, file)?;
                 }
             }
             match p.kind {
@@ -505,7 +527,7 @@ impl Scene {
                         format!("no shade image has value {}", mip.value),
                     ));
                 }
-                exists(at(&format!("mips[{j}].image")), name, &mip.image)?;
+                image_exists(at(&format!("mips[{j}].image")), name, &mip.image)?;
             }
         }
 
