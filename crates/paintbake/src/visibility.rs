@@ -15,8 +15,9 @@
 //!    same surface (the paper's pixel-wide halo around occluders). A first-hit buffer of
 //!    the painting's pixels (the [`GBuffer`]) answers that. A tap that sees an occluder in
 //!    front disqualifies the texel, so foreground colour never bleeds onto what lies
-//!    behind; a tap that sees background or a surface behind a silhouette is left out of
-//!    the filter, so what lies behind never bleeds onto the silhouette's own rim either.
+//!    behind; a tap that sees background, the back of a face, or a surface behind a
+//!    silhouette is left out of the filter, so what lies behind never bleeds onto the
+//!    silhouette's own rim either.
 //!
 //! ## Occlusion layers
 //! Layer 0 of a view is what its camera sees. A face is *exposed* by a layer when it faces
@@ -474,7 +475,10 @@ pub fn layer_faces(bvh: &SceneBvh, geometry: &WorldGeometry, view: &View) -> Lay
         peeled: vec![false; faces],
         ignore: vec![false; faces],
     };
-    for layer in 0..view.layer {
+    // Without occlusion culling (the paper's plants) nothing hides anything, so there is
+    // nothing to peel: every layer of such a view is its layer 0.
+    let layers = if view.occlusion { view.layer } else { 0 };
+    for layer in 0..layers {
         state.ignore = ignore_table(&state, layer);
         let exposed: Vec<bool> = (0..faces)
             .into_par_iter()
@@ -586,7 +590,16 @@ fn footprint_taps(
 ) -> Option<u8> {
     let normal = geometry.face_normals[tri as usize];
     let depth = (p - view.camera.eye).dot(view.camera.forward()).max(0.0);
-    let tolerance = 2.0 * view.camera.pixel_size_at(depth, g.height) + RAY_EPSILON * depth;
+    let pixel = view.camera.pixel_size_at(depth, g.height);
+    let tolerance = 2.0 * pixel + RAY_EPSILON * depth;
+    // How far from p a tap on this same surface can land: a pixel's footprint on a
+    // surface tilted by α is 1/cos α as long, and the taps are at most about one and a
+    // half pixels away. A hit near the plane but farther than this is another surface
+    // that happens to lie near the plane (the floor under a fin seen edge-on), not this
+    // one. The stretch is capped at 4x (α = 75.5°): beyond that the automatic mask gives
+    // a painting less than 0.12 weight anyway, and other views see the surface better.
+    let to_camera = view.camera.to_camera(p);
+    let reach = 3.0 * pixel / normal.dot(to_camera).max(0.25) + tolerance;
     let x = uv.x * g.width as f32 - 0.5;
     let y = uv.y * g.height as f32 - 0.5;
     let (x0, y0) = (x.floor().max(0.0) as u32, y.floor().max(0.0) as u32);
@@ -620,7 +633,17 @@ fn footprint_taps(
             if offset > tolerance {
                 return None;
             }
-            if offset < -tolerance {
+            if (point - p).length() > reach {
+                // Nearer the camera it overlaps the footprint (the halo); behind, it is
+                // what lies beyond a silhouette, and dropped.
+                if (point - p).dot(to_camera) > 0.0 {
+                    return None;
+                }
+                continue;
+            }
+            // A tap on the back of a face (a fin or an open mesh seen from behind, at
+            // layer 0) shows nothing any painting colours, like background: it is dropped.
+            if offset < -tolerance || geometry.face_normals[hit as usize].dot(direction) >= 0.0 {
                 continue;
             }
         }
