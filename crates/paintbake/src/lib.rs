@@ -9,7 +9,8 @@
 //! Modules follow the data flow: [`scene`] and [`mesh`] read the inputs, [`atlas`] makes
 //! the UV atlas and its texels, [`visibility`] decides what each [`painting`] sees through
 //! its [`camera`], [`bake`] blends, [`export`] writes, and [`pipeline`] strings them
-//! together with file IO at the edges. [`demo`] builds the built-in scene in code.
+//! together with file IO at the edges. [`demo`] builds the built-in scene in code, and
+//! [`workflow`] is the artist's loop around the bake: `init`, `template` and `coverage`.
 
 pub mod accuracy;
 pub mod asset;
@@ -30,5 +31,6 @@ pub mod render;
 pub mod scene;
 pub mod shading;
 pub mod visibility;
+pub mod workflow;
 
 pub use error::{Error, Result};
