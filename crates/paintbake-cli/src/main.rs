@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 mod view;
+mod workflow;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use paintbake::demo::{DemoOptions, write_demo};
@@ -87,6 +88,19 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         viewer_dir: Option<PathBuf>,
     },
+    /// Start painting a bare mesh: unwrap it once if it has no UVs, choose base-coat views
+    /// and layer-1 views behind what they cannot reach, and write scene.toml with the
+    /// images to paint over.
+    Init(workflow::InitArgs),
+    /// Write the images to paint over for every painting and shade value: grey where
+    /// nothing is painted yet, the other paintings where they cover, the automatic alpha
+    /// mask, and the paintable mark. Images you changed are never overwritten without
+    /// --force.
+    Template(workflow::TemplateArgs),
+    /// Report what is still unpainted: covered area (per layer), images of the uncovered
+    /// regions, the count of covering paintings per texel, and views that would cover the
+    /// rest.
+    Coverage(workflow::CoverageArgs),
     /// Time bakes at several atlas resolutions against the raw cost of their rays.
     ///
     /// Without SCENE the demo scene is written to a temporary folder and its atlases are
@@ -206,6 +220,18 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             } else {
                 ExitCode::from(1)
             })
+        }
+        Command::Init(args) => {
+            workflow::init(args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Template(args) => {
+            workflow::template(args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Coverage(args) => {
+            workflow::coverage(args)?;
+            Ok(ExitCode::SUCCESS)
         }
         Command::Render(args) => {
             render(args)?;
