@@ -452,6 +452,7 @@ impl Workspace {
                 kind: PaintingKind::Base,
                 view: self.views[i],
                 images: images.as_ref().expect("filtered above"),
+                view_effect: None,
             })
             .collect();
         if inputs.is_empty() {
