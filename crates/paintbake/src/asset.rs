@@ -124,6 +124,7 @@ impl BakedAsset {
                 levels.push(ShadeLevel {
                     shade,
                     atlas: read_chain(
+                        path,
                         &mut image_bytes,
                         index,
                         &level["texture"]["mipLevels"],
@@ -220,7 +221,7 @@ impl BakedAsset {
                 at,
                 cutoff,
                 falloff,
-                mask: read_chain(&mut image_bytes, mask_index, mips, Encoding::Linear)?,
+                mask: read_chain(path, &mut image_bytes, mask_index, mips, Encoding::Linear)?,
                 levels,
             });
         }
@@ -262,6 +263,7 @@ impl BakedAsset {
 /// `mipLevels` (a custom chain, docs/conventions.md), those textures as levels 1..;
 /// otherwise the automatic box chain a viewer's generateMipmap makes.
 fn read_chain(
+    path: &Path,
     image_bytes: &mut impl FnMut(u64) -> Result<(Vec<u8>, String)>,
     index: u64,
     mip_levels: &Value,
@@ -269,7 +271,7 @@ fn read_chain(
 ) -> Result<MipChain> {
     let mut decode = |index: u64| -> Result<LinearImage> {
         let (bytes, name) = image_bytes(index)?;
-        LinearImage::decode(&bytes, Path::new(&name), encoding)
+        LinearImage::decode(&bytes, &path.join(&name), encoding)
     };
     let base = decode(index)?;
     let Some(entries) = mip_levels.as_array() else {
@@ -277,9 +279,9 @@ fn read_chain(
     };
     let mut levels = vec![base];
     for entry in entries {
-        let index = entry["index"].as_u64().ok_or_else(|| Error::Image {
-            file: Path::new("mipLevels").to_path_buf(),
-            message: "a mip level lacks `index`".into(),
+        let index = entry["index"].as_u64().ok_or_else(|| Error::Mesh {
+            file: path.to_path_buf(),
+            message: "an entry of `mipLevels` lacks `index`".into(),
         })?;
         levels.push(decode(index)?);
     }
