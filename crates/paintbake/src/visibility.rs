@@ -433,9 +433,7 @@ pub fn sights(
                         return None;
                     }
                     let taps = match &gbuffer {
-                        Some(g) => {
-                            footprint_taps(g, view, geometry, texel.triangle, texel.position, uv)?
-                        }
+                        Some(g) => footprint_taps(g, view, geometry, &state, texel, uv)?,
                         None => ALL_TAPS,
                     };
                     let to_eye = view.camera.to_camera(texel.position);
@@ -568,22 +566,23 @@ fn ray_to(camera: &Camera, p: Vec3) -> (Vec3, Vec3, f32) {
     }
 }
 
-/// Test 4 of the module doc, for a texel on triangle `tri` at `p` projecting to `uv`.
-/// Each of the four bilinear taps must see this surface: the same triangle, or a point
-/// within a couple of pixel sizes of its plane. A tap that sees something nearer than the
+/// Test 4 of the module doc, for `texel` (on triangle `tri` at `p`) projecting to `uv`.
+/// Each of the four bilinear taps must see this surface: the same triangle, or a face the
+/// view can paint within a couple of pixel sizes of its plane. A tap that sees something nearer than the
 /// plane means an occluder overlaps the footprint: the texel gets no weight (the halo). A
-/// tap that sees background or a surface behind (the texel lies on a silhouette, in front
-/// of what the tap shows) is dropped instead, and the remaining taps are used, so an
+/// tap that sees background, a surface behind (the texel lies on a silhouette, in front
+/// of what the tap shows) or a face the view cannot paint is dropped instead, and the remaining taps are used, so an
 /// object's own rim keeps its colour without mixing in what lies behind it. Returns the
 /// mask of usable taps, or `None`.
 fn footprint_taps(
     g: &GBuffer,
     view: &View,
     geometry: &WorldGeometry,
-    tri: u32,
-    p: Vec3,
+    state: &LayerFaces,
+    texel: &crate::atlas::Texel,
     uv: Vec2,
 ) -> Option<u8> {
+    let (tri, p) = (texel.triangle, texel.position);
     let normal = geometry.face_normals[tri as usize];
     let depth = (p - view.camera.eye).dot(view.camera.forward()).max(0.0);
     let tolerance = 2.0 * view.camera.pixel_size_at(depth, g.height) + RAY_EPSILON * depth;
@@ -620,7 +619,12 @@ fn footprint_taps(
             if offset > tolerance {
                 return None;
             }
-            if offset < -tolerance {
+            // A face this view cannot paint (one facing away, which still occludes at
+            // layer 0) holds none of this surface's colour in the painting: the template
+            // shows background there, and a painter whatever lies beyond. Within the
+            // tolerance it meets this surface (an intersection, a crease, a non-manifold
+            // edge), so its tap is left out like background instead of being mixed in.
+            if offset < -tolerance || !state.paintable(hit) {
                 continue;
             }
         }
