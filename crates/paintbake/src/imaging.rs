@@ -12,6 +12,12 @@ use glam::{Vec2, Vec4};
 
 use crate::error::{Error, Result};
 
+/// The largest magnitude accepted in a float (EXR, HDR) image: the largest half-float,
+/// which is what most EXR paintings are stored as. Finite values near `f32::MAX` are
+/// refused because the bake sums them (blending, gutter dilation, mip filtering) and the
+/// sums would overflow to infinity; no painting needs colours beyond this.
+pub const MAX_FLOAT_VALUE: f32 = 65504.0;
+
 /// A linear-light RGBA image with premultiplied alpha, rows top to bottom.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinearImage {
@@ -81,8 +87,9 @@ impl LinearImage {
         self.pixels[y as usize * self.width as usize + x as usize]
     }
 
-    /// Decodes PNG, JPEG or EXR bytes. `path` is only used in messages. NaN or infinite
-    /// values (possible in EXR) are refused, because they would poison every blend.
+    /// Decodes PNG, JPEG or EXR bytes. `path` is only used in messages. NaN, infinite and
+    /// absurdly large values (possible in EXR) are refused, because they would poison
+    /// every blend.
     pub fn decode(bytes: &[u8], path: &Path, encoding: Encoding) -> Result<Self> {
         let image_error = |message: String| Error::Image {
             file: path.to_path_buf(),
@@ -104,6 +111,12 @@ impl LinearImage {
             let rgba = decoded.into_rgba32f();
             if rgba.as_raw().iter().any(|v| !v.is_finite()) {
                 return Err(image_error("the image holds NaN or infinite values".into()));
+            }
+            if let Some(v) = rgba.as_raw().iter().find(|v| v.abs() > MAX_FLOAT_VALUE) {
+                return Err(image_error(format!(
+                    "the image holds the value {v:e}, beyond ±{MAX_FLOAT_VALUE} (the half-float range); \
+                     blending such values overflows to infinity"
+                )));
             }
             rgba.pixels()
                 .map(|p| {
