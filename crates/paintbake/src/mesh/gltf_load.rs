@@ -348,14 +348,14 @@ fn triangle_list(mode: Mode, indices: &[u32]) -> Vec<u32> {
 pub fn checked_relative_uri(uri: &str) -> std::result::Result<std::path::PathBuf, String> {
     let decoded = percent_decode(uri);
     if decoded.contains(':') {
-        return Err(format!("buffer URI '{uri}' uses an unsupported scheme"));
+        return Err(format!("URI '{uri}' uses an unsupported scheme"));
     }
     let path = Path::new(&decoded);
     if path
         .components()
         .any(|c| !matches!(c, Component::Normal(_) | Component::CurDir))
     {
-        return Err(format!("buffer URI '{uri}' leaves the file's folder"));
+        return Err(format!("URI '{uri}' leaves the file's folder"));
     }
     Ok(path.to_path_buf())
 }
