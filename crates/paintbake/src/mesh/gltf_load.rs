@@ -147,6 +147,15 @@ impl Loader<'_> {
             ));
         }
         let world = parent_world * local;
+        if !world.is_finite() {
+            return Err(mesh_error(
+                self.path,
+                format!(
+                    "node {} has a world transform past the float range",
+                    node.index()
+                ),
+            ));
+        }
         let slot = self.nodes.len();
         self.node_slot[node.index()] = Some(slot);
         self.nodes.push(Node {
@@ -195,7 +204,7 @@ impl Loader<'_> {
         let positions_accessor = primitive
             .get(&gltf::Semantic::Positions)
             .ok_or_else(|| error("has no POSITION attribute".into()))?;
-        self.check_accessor(&positions_accessor, &label)?;
+        self.check_accessor(&positions_accessor, "POSITION", Kind::Vec3Float, &label)?;
         let reader = primitive.reader(|b| self.buffers.get(b.index()).map(|d| d.as_slice()));
         let positions: Vec<Vec3> = reader
             .read_positions()
@@ -205,11 +214,21 @@ impl Loader<'_> {
         if positions.iter().any(|p| !p.is_finite()) {
             return Err(error("POSITION holds NaN or infinite values".into()));
         }
+        // Finite values can still overflow under a large node transform, and everything
+        // after loading works in world space.
+        if positions
+            .iter()
+            .any(|p| !world.transform_point3(*p).is_finite())
+        {
+            return Err(error(
+                "POSITION is not finite in world space (the node transforms scale it past the float range)".into(),
+            ));
+        }
         let vertex_count = positions.len();
 
         let raw_indices: Vec<u32> = match primitive.indices() {
             Some(accessor) => {
-                self.check_accessor(&accessor, &label)?;
+                self.check_accessor(&accessor, "indices", Kind::Index, &label)?;
                 reader
                     .read_indices()
                     .ok_or_else(|| error("indices cannot be read".into()))?
@@ -227,7 +246,7 @@ impl Loader<'_> {
 
         let normals = match primitive.get(&gltf::Semantic::Normals) {
             Some(accessor) => {
-                self.check_accessor(&accessor, &label)?;
+                self.check_accessor(&accessor, "NORMAL", Kind::Vec3Float, &label)?;
                 let normals: Vec<Vec3> = reader
                     .read_normals()
                     .ok_or_else(|| error("NORMAL cannot be read".into()))?
@@ -252,7 +271,7 @@ impl Loader<'_> {
 
         let uvs = match primitive.get(&gltf::Semantic::TexCoords(0)) {
             Some(accessor) => {
-                self.check_accessor(&accessor, &label)?;
+                self.check_accessor(&accessor, "TEXCOORD_0", Kind::TexCoord, &label)?;
                 let uvs: Vec<Vec2> = reader
                     .read_tex_coords(0)
                     .ok_or_else(|| error("TEXCOORD_0 cannot be read".into()))?
@@ -281,9 +300,18 @@ impl Loader<'_> {
         }))
     }
 
-    /// Checks that an accessor lies inside its buffer view and the view inside its buffer,
-    /// so that reading it can never index out of bounds.
-    fn check_accessor(&self, accessor: &gltf::Accessor, label: &str) -> Result<()> {
+    /// Checks that accessor `what` has the type its reader reads (`kind`), lies inside its
+    /// buffer view and the view inside its buffer, so that reading it can never index out
+    /// of bounds. The gltf crate's readers trust the type, the count and the stride: a
+    /// mismatched type or a stride shorter than an element makes them panic, and a count
+    /// of 0 underflows.
+    fn check_accessor(
+        &self,
+        accessor: &gltf::Accessor,
+        what: &str,
+        kind: Kind,
+        label: &str,
+    ) -> Result<()> {
         let error = |message: String| {
             mesh_error(
                 self.path,
@@ -292,6 +320,17 @@ impl Loader<'_> {
         };
         if accessor.sparse().is_some() {
             return Err(error("sparse accessors are not supported".into()));
+        }
+        if !kind.accepts(accessor) {
+            return Err(error(format!(
+                "{what} is {:?} of {:?}, but must be {}",
+                accessor.dimensions(),
+                accessor.data_type(),
+                kind.describe()
+            )));
+        }
+        if accessor.count() == 0 {
+            return Err(error("has no elements (count 0)".into()));
         }
         let view = accessor
             .view()
@@ -307,6 +346,11 @@ impl Loader<'_> {
             .ok_or_else(|| error("its buffer view runs past the end of the buffer".into()))?;
         let element = accessor.size();
         let stride = view.stride().unwrap_or(element);
+        if stride < element {
+            return Err(error(format!(
+                "its buffer view's byteStride {stride} is shorter than one {element}-byte element"
+            )));
+        }
         let count = accessor.count();
         if count > 0 {
             let needed = (count - 1)
@@ -321,6 +365,41 @@ impl Loader<'_> {
             }
         }
         Ok(())
+    }
+}
+
+/// What an accessor holds, as the loader reads it (glTF 2.0, 3.7.2.1 and 3.7.2.2).
+#[derive(Clone, Copy, Debug)]
+enum Kind {
+    /// POSITION and NORMAL: VEC3 of FLOAT.
+    Vec3Float,
+    /// TEXCOORD_0: VEC2 of FLOAT, UNSIGNED_BYTE or UNSIGNED_SHORT.
+    TexCoord,
+    /// Indices: SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT.
+    Index,
+}
+
+impl Kind {
+    fn accepts(self, accessor: &gltf::Accessor) -> bool {
+        use gltf::accessor::{DataType as D, Dimensions};
+        let (dimensions, data) = (accessor.dimensions(), accessor.data_type());
+        match self {
+            Kind::Vec3Float => dimensions == Dimensions::Vec3 && data == D::F32,
+            Kind::TexCoord => {
+                dimensions == Dimensions::Vec2 && matches!(data, D::F32 | D::U8 | D::U16)
+            }
+            Kind::Index => {
+                dimensions == Dimensions::Scalar && matches!(data, D::U8 | D::U16 | D::U32)
+            }
+        }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            Kind::Vec3Float => "VEC3 of FLOAT",
+            Kind::TexCoord => "VEC2 of FLOAT, UNSIGNED_BYTE or UNSIGNED_SHORT",
+            Kind::Index => "SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT",
+        }
     }
 }
 
