@@ -481,7 +481,8 @@ fn grazing_sphere_rim_has_no_acne() {
     let bake = bake_in_memory(&mesh, &[view(eye, Vec3::ZERO, 256)], resolution, &truth);
     let max_angle = BakeOptions::default().max_angle_deg.to_radians();
     let (mut acne, mut isolated, mut considered) = (0, 0, 0);
-    let mut worst_missing = 90f32;
+    // The smallest angle at which a texel inside α_m has no weight, if any has none.
+    let mut worst_missing: Option<f32> = None;
     for t in bake.texels.texels.iter().filter(|t| t.interior) {
         let alpha = t
             .normal
@@ -490,7 +491,8 @@ fn grazing_sphere_rim_has_no_acne() {
             .acos();
         let w = bake.weight(t.x, t.y);
         if w == 0.0 && alpha < max_angle {
-            worst_missing = worst_missing.min(alpha.to_degrees());
+            let degrees = alpha.to_degrees();
+            worst_missing = Some(worst_missing.map_or(degrees, |m| m.min(degrees)));
         }
         // Up to 75°: beyond it the facets' own normals (7.5° apart) and the halo at the
         // silhouette legitimately decide, and the mask is below 0.12 anyway.
@@ -512,11 +514,11 @@ fn grazing_sphere_rim_has_no_acne() {
         }
     }
     println!(
-        "grazing sphere: {acne} of {considered} texels under 75° without weight, {isolated} isolated zero-weight texels, smallest angle of a texel without weight {worst_missing:.1}°"
+        "grazing sphere: {acne} of {considered} texels under 75° without weight, {isolated} isolated zero-weight texels, smallest angle below α_m of a texel without weight (degrees) {worst_missing:?}"
     );
     assert_eq!(acne, 0, "acne below 75°");
     assert_eq!(isolated, 0, "isolated holes");
-    assert!(worst_missing > 75.0);
+    assert!(worst_missing.is_none_or(|m| m > 75.0));
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1458,6 +1460,146 @@ fn gltf_with_absurd_lengths_is_refused() {
     }
 }
 
+/// A .gltf of one triangle with POSITION (accessor 0), NORMAL (1) and u16 indices (2) in
+/// one base64 buffer, for tests that falsify one property at a time.
+fn triangle_with_normals() -> serde_json::Value {
+    use base64::Engine;
+    let mut bin = triangle_bytes();
+    bin.extend(
+        [0f32, 0.0, 1.0]
+            .repeat(3)
+            .iter()
+            .flat_map(|v| v.to_le_bytes()),
+    );
+    bin.extend([0u16, 1, 2, 0].iter().flat_map(|v| v.to_le_bytes()));
+    serde_json::json!({
+        "asset": { "version": "2.0" },
+        "scene": 0,
+        "scenes": [{ "nodes": [0] }],
+        "nodes": [{ "mesh": 0 }],
+        "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0, "NORMAL": 1 }, "indices": 2 }] }],
+        "accessors": [
+            { "bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+              "min": [0, 0, 0], "max": [1, 1, 0] },
+            { "bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3" },
+            { "bufferView": 2, "componentType": 5123, "count": 3, "type": "SCALAR" }
+        ],
+        "bufferViews": [
+            { "buffer": 0, "byteOffset": 0, "byteLength": 36 },
+            { "buffer": 0, "byteOffset": 36, "byteLength": 36 },
+            { "buffer": 0, "byteOffset": 72, "byteLength": 6 }
+        ],
+        "buffers": [{
+            "uri": format!("data:application/octet-stream;base64,{}",
+                           base64::engine::general_purpose::STANDARD.encode(&bin)),
+            "byteLength": bin.len()
+        }]
+    })
+}
+
+/// Accessors whose type, count or stride the gltf crate's readers trust: each of these
+/// panicked in the loader (the first was found by fuzzing, docs/fuzzing.md) and must be
+/// refused; node transforms that overflow the float range likewise.
+#[test]
+fn gltf_with_wrong_accessor_types_is_refused() {
+    let honest = triangle_with_normals();
+    let (mesh, _) = gltf_load::from_bytes(
+        honest.to_string().as_bytes(),
+        Path::new("honest.gltf"),
+        &mut |_| unreachable!(),
+    )
+    .expect("the honest file loads");
+    assert_eq!(mesh.triangle_count(), 1);
+    type Edit = fn(&mut serde_json::Value);
+    let cases: [(&str, Edit, &str); 10] = [
+        (
+            "NORMAL declared VEC2",
+            |j| j["accessors"][1]["type"] = "VEC2".into(),
+            "NORMAL is Vec2",
+        ),
+        (
+            "NORMAL VEC2 with byteStride 8",
+            |j| {
+                j["accessors"][1]["type"] = "VEC2".into();
+                j["bufferViews"][1]["byteStride"] = 8.into();
+            },
+            "NORMAL is Vec2",
+        ),
+        (
+            "POSITION of UNSIGNED_SHORT",
+            |j| j["accessors"][0]["componentType"] = 5123.into(),
+            "POSITION is Vec3 of U16",
+        ),
+        (
+            "indices of FLOAT",
+            |j| j["accessors"][2]["componentType"] = 5126.into(),
+            "indices is Scalar of F32",
+        ),
+        (
+            "indices declared VEC2",
+            |j| j["accessors"][2]["type"] = "VEC2".into(),
+            "indices is Vec2",
+        ),
+        (
+            "TEXCOORD_0 of BYTE",
+            |j| {
+                j["accessors"]
+                    .as_array_mut()
+                    .unwrap()
+                    .push(serde_json::json!(
+                    { "bufferView": 2, "componentType": 5120, "count": 3, "type": "VEC2" }));
+                j["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = 3.into();
+            },
+            "TEXCOORD_0 is Vec2 of I8",
+        ),
+        (
+            "POSITION count 0",
+            |j| j["accessors"][0]["count"] = 0.into(),
+            "count 0",
+        ),
+        (
+            "POSITION byteStride 4",
+            |j| j["bufferViews"][0]["byteStride"] = 4.into(),
+            "byteStride 4",
+        ),
+        (
+            "world transform overflows",
+            |j| {
+                j["nodes"] = serde_json::json!([
+                    { "children": [1], "scale": [1e30, 1e30, 1e30] },
+                    { "mesh": 0, "scale": [1e30, 1e30, 1e30] }
+                ]);
+            },
+            "past the float range",
+        ),
+        (
+            "POSITION overflows in world space",
+            |j| {
+                j["nodes"][0] = serde_json::json!(
+                    { "mesh": 0, "scale": [1e38, 1e38, 1e38], "translation": [3e38, 0, 0] });
+            },
+            "not finite in world space",
+        ),
+    ];
+    for (case, edit, needle) in cases {
+        let mut json = honest.clone();
+        edit(&mut json);
+        let message = gltf_load::from_bytes(
+            json.to_string().as_bytes(),
+            Path::new("wrong.gltf"),
+            &mut |_| unreachable!(),
+        )
+        .err()
+        .unwrap_or_else(|| panic!("{case}: loaded"))
+        .to_string();
+        println!("{case}: {message}");
+        assert!(
+            message.starts_with("wrong.gltf: ") && message.contains(needle),
+            "{message}"
+        );
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 // Truncated files
 
@@ -1527,4 +1669,67 @@ fn truncated_files_are_refused_cleanly() {
         println!("truncated {name}: {refused} prefixes refused, {parsed} parsed");
         assert!(parsed >= 1, "the whole file parses");
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// Fuzzing regressions
+
+/// The checks the fuzz targets run (fuzz/checks.rs), so that every input in this section
+/// is replayed exactly as the fuzzer ran it.
+#[path = "../../../fuzz/checks.rs"]
+mod fuzz_checks;
+
+/// Scene-parser inputs the fuzzer found failing (docs/fuzzing.md), base64.
+const SCENE_REGRESSIONS: &[(&str, &str)] = &[];
+
+/// Mesh-loader inputs the fuzzer found failing (docs/fuzzing.md), base64.
+const MESH_REGRESSIONS: &[(&str, &str)] = &[(
+    // A .glb whose NORMAL accessor says VEC2 over VEC3 data: the gltf crate's reader
+    // asserted the element size (gltf_load::Loader::check_accessor now checks the type).
+    "crash-1e9b4d7b: NORMAL declared VEC2",
+    concat!(
+        "Z2xURgIAAAAwAwAAxAIAAEpTT057ImFjY2Vzc29ycyI6W3siYnVmZmVyVmlldyI6MCwiY29tcG9uZW50VHlwZSI6",
+        "NTEyNiwiY291bnQiOjMsIm1heCI6WzEuMCwxLjAsMC4wXSwibWluIjpbMC4wLDAuMCwwLjBdLCJ0eXBlIjoiVkVD",
+        "MyJ9LHsiYnVmZmVyVmlldyI6MSwiY29tcG9uZW50VHlwZSI6NTEyNiwiY291bnQiOjMsInR5cGUiOiJWRUMyIn0s",
+        "eyJidWZmZXJWaWV3IjoyLCJjb21wb25lbnRUeXBlIjo1MTIzLCJjb3VudCI6MywidHlwZSI6IlNDQUxBUiJ9XSwi",
+        "YXNzZXQiOnsiZ2VuZXJhdG9yIjoicGFpbnRiYWtlIDAuMS4wIiwidmVyc2lvbiI6IjIuMCJ9LCJidWZmZXJWaWV3",
+        "cyI6W3siYnVmZmVyIjowLCJieXRlTGVuZ3RoIjozNiwiYnl0ZU9mZnNldCI6MCwidGFyZ2V0IjozNDk2Mn0seyJi",
+        "dWZmZXIiOjAsImJ5dGVMZW5ndGgiOjM2LCJieXRlT2Zmc2V0IjozNiwidGFyZ2V0IjozNDk2Mn0seyJidWZmZXIi",
+        "OjAsImJ5dGVMZW5ndGgiOjYsImJ5dGVPZmZzZXQiOjcyLCJ0YXJnZXQiOjM0OTYzfV0sImJ1ZmZlcnMiOlt7ImJ5",
+        "dGVMZW5ndGgiOjgwfV0sIm1lc2hlcyI6W3sibmFtZSI6InRyaWFuZ2xlIiwicHJpbWl0aXZlcyI6W3siYXR0cmli",
+        "dXRlcyI6eyJOT1JNQUwiOjEsIlBPU0lUSU9OIjowfSwiaW5kaWNlcyI6MiwibW9kZSI6NH1dfV0sIm5vZGVzIjpb",
+        "eyJtZXNoIjowLCJuYW1lIjoidHJpYW5nbGUifV0sInNjZW5lIjowLCJzY2VuZXMiOlt7Im5vZGVzIjpbMF19XX0g",
+        "ICBQAAAAQklOAAAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAA",
+        "AACAPwAAAAAAAAAAAACAPwAAAQACAAAA",
+    ),
+)];
+
+#[test]
+fn fuzz_regressions_pass_the_fuzz_checks() {
+    use base64::Engine;
+    let decode = |name: &str, b64: &str| {
+        base64::engine::general_purpose::STANDARD
+            .decode(b64)
+            .unwrap_or_else(|e| panic!("{name}: {e}"))
+    };
+    let dir = support::scratch_dir("stability_fuzz_regressions");
+    fuzz_checks::write_scene_files(&dir);
+    for (name, input) in SCENE_REGRESSIONS {
+        println!("scene_parser regression: {name}");
+        fuzz_checks::scene(&decode(name, input), &dir);
+    }
+    for (name, input) in MESH_REGRESSIONS {
+        println!("mesh_loader regression: {name}");
+        fuzz_checks::mesh(&decode(name, input));
+    }
+    // The checks themselves on inputs that reach every branch: a valid scene (parse,
+    // round trip, validation), a valid mesh with UVs (load, BVH, export, raster).
+    let scene = plane_scene("stability_fuzz_checks_scene");
+    fuzz_checks::scene(&std::fs::read(&scene).unwrap(), &dir);
+    fuzz_checks::mesh(&mesh_glb(&uv_sphere(4, 0.5)).unwrap());
+    println!(
+        "fuzz regressions: {} scene and {} mesh inputs replayed",
+        SCENE_REGRESSIONS.len(),
+        MESH_REGRESSIONS.len()
+    );
 }

@@ -1,0 +1,140 @@
+//! What the fuzz targets check on one input, shared with the regression tests
+//! (crates/paintbake/tests/stability.rs includes this file), so that every crash the
+//! fuzzer finds is replayed by the normal test suite exactly as the fuzzer ran it.
+//!
+//! A check panics when paintbake panics, or when one of its promises breaks: errors name
+//! the file, what parses serialises back to the same thing, a loaded mesh is finite and
+//! consistent and survives the bake's first steps.
+
+// Each includer uses only its half of this file.
+#![allow(dead_code)]
+
+use std::path::Path;
+
+use glam::Vec3;
+use paintbake::Error;
+use paintbake::atlas::{self, TexelGeometry};
+use paintbake::export::mesh_glb;
+use paintbake::mesh::gltf_load::{checked_relative_uri, from_bytes};
+use paintbake::scene::{Scene, SceneFile, UvSource, camera_projection};
+use paintbake::visibility::{BvhPreset, SceneBvh};
+
+/// The files the scene seeds name (fuzz/examples/make_seeds.rs). [`scene`] validates in
+/// a folder holding empty stand-ins under these names, so that validation gets past its
+/// file checks to the value checks behind them.
+pub const SCENE_FILES: [&str; 10] = [
+    "mesh.glb",
+    "dark.png",
+    "half.png",
+    "lit.png",
+    "mask.png",
+    "bump.png",
+    "shiny.png",
+    "dark_l1.png",
+    "side.png",
+    "top.png",
+];
+
+/// Writes the empty stand-ins of [`SCENE_FILES`] into `dir`.
+pub fn write_scene_files(dir: &Path) {
+    std::fs::create_dir_all(dir).expect("a folder for the stand-in files");
+    for file in SCENE_FILES {
+        std::fs::write(dir.join(file), b"").expect("an empty stand-in file");
+    }
+}
+
+/// A comparable form of a scene; JSON turns NaN into null, so NaN compares equal to NaN.
+fn canonical(spec: &SceneFile) -> String {
+    serde_json::to_string(spec).expect("scenes serialise to JSON")
+}
+
+/// The scene parser on `data` as TOML and as JSON, the TOML round trip of whatever
+/// parses, and the validation, in `dir` (see [`write_scene_files`]).
+pub fn scene(data: &[u8], dir: &Path) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    for name in ["scene.toml", "scene.json"] {
+        let path = dir.join(name);
+        let names_file = |e: &Error| e.to_string().starts_with(&path.display().to_string());
+        let spec = match SceneFile::parse(text, &path) {
+            Ok(spec) => spec,
+            Err(e) => {
+                assert!(names_file(&e), "{e}");
+                continue;
+            }
+        };
+        let toml = spec.to_toml();
+        let again = SceneFile::parse(&toml, &dir.join("again.toml")).unwrap_or_else(|e| {
+            panic!("the TOML written for a parsed scene does not parse: {e}\n{toml}")
+        });
+        assert_eq!(
+            canonical(&again),
+            canonical(&spec),
+            "the TOML round trip changed the scene:\n{toml}"
+        );
+        for painting in &spec.paintings {
+            let _ = camera_projection(&painting.camera);
+        }
+        if let Err(e) = Scene::validate(spec, &path) {
+            assert!(names_file(&e), "{e}");
+        }
+    }
+}
+
+/// What every external buffer URI reads in [`mesh`]: 1 KiB of small floats.
+fn external() -> Vec<u8> {
+    (0..256u32)
+        .flat_map(|i| ((i % 7) as f32 * 0.25).to_le_bytes())
+        .collect()
+}
+
+/// The glTF loader on `data` (a .glb, or .gltf JSON) from memory, then what the bake does
+/// first with a mesh: world-space geometry, the BVH and a ray, the round trip through
+/// `export::mesh_glb`, the UV rule for existing UVs and the texel raster. External URIs
+/// that pass the folder check read a fixed buffer: nothing touches the disk.
+pub fn mesh(data: &[u8]) {
+    let path = Path::new("fuzz.glb");
+    let mut read = |uri: &str| -> paintbake::Result<Vec<u8>> {
+        checked_relative_uri(uri).map_err(|message| Error::Mesh {
+            file: path.to_path_buf(),
+            message,
+        })?;
+        Ok(external())
+    };
+    let (mut mesh, stats) = match from_bytes(data, path, &mut read) {
+        Ok(loaded) => loaded,
+        Err(e) => {
+            assert!(e.to_string().starts_with("fuzz.glb: "), "{e}");
+            return;
+        }
+    };
+    let world = mesh.world();
+    assert_eq!(stats.triangles, world.triangles.len());
+    assert!(
+        world
+            .triangles
+            .iter()
+            .flatten()
+            .all(|&i| (i as usize) < world.positions.len())
+    );
+    // Everything after loading relies on finite world-space geometry.
+    assert!(
+        world.positions.iter().all(|p| p.is_finite()),
+        "the loader let through geometry that is not finite in world space"
+    );
+    let bvh = SceneBvh::build(&world, BvhPreset::FastestBuild);
+    let _ = bvh.closest_hit(Vec3::new(0.1, 0.2, 10.0), -Vec3::Z, f32::INFINITY, None);
+
+    let glb = mesh_glb(&mesh).expect("a loaded mesh exports");
+    let (again, _) = from_bytes(&glb, Path::new("again.glb"), &mut |uri| {
+        panic!("the exporter wrote an external URI '{uri}'")
+    })
+    .unwrap_or_else(|e| panic!("the re-exported mesh does not load: {e}"));
+    assert_eq!(again.triangle_count(), mesh.triangle_count());
+
+    if mesh.has_uvs() && atlas::prepare(&mut mesh, UvSource::Existing, 32, 1).is_ok() {
+        let texels = TexelGeometry::rasterize(&mesh.world(), 32);
+        assert!(texels.texels.iter().all(|t| t.position.is_finite()));
+    }
+}
