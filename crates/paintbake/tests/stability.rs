@@ -1441,22 +1441,39 @@ fn gltf_with_absurd_lengths_is_refused() {
         );
     }
 
-    // A .glb whose chunk headers lie: the JSON chunk and the BIN chunk claim 4 GiB.
+    // A .glb whose headers lie: the JSON and BIN chunks and the file claim 4 GiB, or the
+    // file claims less than its own 12-byte header (found by fuzzing: the gltf crate's
+    // unchecked subtraction overflowed).
     let glb = mesh_glb(&uv_sphere(4, 0.5)).unwrap();
     let json_length = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
-    for (case, at) in [
-        ("JSON chunk length", 12),
-        ("BIN chunk length", 20 + json_length),
-        ("file length", 8),
+    for (case, at, value, needle) in [
+        (
+            "JSON chunk length",
+            12,
+            0xFFFF_FFF0u32,
+            "JSON chunk length exceeds",
+        ),
+        (
+            "BIN chunk length",
+            20 + json_length,
+            0xFFFF_FFF0,
+            "chunk length exceeds",
+        ),
+        ("file length", 8, 0xFFFF_FFF0, "could not completely read"),
+        ("file length", 8, 0, "less than the header"),
+        ("file length", 8, 11, "less than the header"),
     ] {
         let mut bad = glb.clone();
-        bad[at..at + 4].copy_from_slice(&0xFFFF_FFF0u32.to_le_bytes());
+        bad[at..at + 4].copy_from_slice(&value.to_le_bytes());
         let message = gltf_load::from_bytes(&bad, Path::new("lying.glb"), &mut |_| unreachable!())
             .err()
             .unwrap_or_else(|| panic!("{case}: loaded"))
             .to_string();
-        println!("glb {case} 0xFFFFFFF0: {message}");
-        assert!(message.contains("lying.glb"), "{message}");
+        println!("glb {case} {value:#x}: {message}");
+        assert!(
+            message.starts_with("lying.glb: ") && message.contains(needle),
+            "{message}"
+        );
     }
 }
 
@@ -1683,26 +1700,48 @@ mod fuzz_checks;
 const SCENE_REGRESSIONS: &[(&str, &str)] = &[];
 
 /// Mesh-loader inputs the fuzzer found failing (docs/fuzzing.md), base64.
-const MESH_REGRESSIONS: &[(&str, &str)] = &[(
-    // A .glb whose NORMAL accessor says VEC2 over VEC3 data: the gltf crate's reader
-    // asserted the element size (gltf_load::Loader::check_accessor now checks the type).
-    "crash-1e9b4d7b: NORMAL declared VEC2",
-    concat!(
-        "Z2xURgIAAAAwAwAAxAIAAEpTT057ImFjY2Vzc29ycyI6W3siYnVmZmVyVmlldyI6MCwiY29tcG9uZW50VHlwZSI6",
-        "NTEyNiwiY291bnQiOjMsIm1heCI6WzEuMCwxLjAsMC4wXSwibWluIjpbMC4wLDAuMCwwLjBdLCJ0eXBlIjoiVkVD",
-        "MyJ9LHsiYnVmZmVyVmlldyI6MSwiY29tcG9uZW50VHlwZSI6NTEyNiwiY291bnQiOjMsInR5cGUiOiJWRUMyIn0s",
-        "eyJidWZmZXJWaWV3IjoyLCJjb21wb25lbnRUeXBlIjo1MTIzLCJjb3VudCI6MywidHlwZSI6IlNDQUxBUiJ9XSwi",
-        "YXNzZXQiOnsiZ2VuZXJhdG9yIjoicGFpbnRiYWtlIDAuMS4wIiwidmVyc2lvbiI6IjIuMCJ9LCJidWZmZXJWaWV3",
-        "cyI6W3siYnVmZmVyIjowLCJieXRlTGVuZ3RoIjozNiwiYnl0ZU9mZnNldCI6MCwidGFyZ2V0IjozNDk2Mn0seyJi",
-        "dWZmZXIiOjAsImJ5dGVMZW5ndGgiOjM2LCJieXRlT2Zmc2V0IjozNiwidGFyZ2V0IjozNDk2Mn0seyJidWZmZXIi",
-        "OjAsImJ5dGVMZW5ndGgiOjYsImJ5dGVPZmZzZXQiOjcyLCJ0YXJnZXQiOjM0OTYzfV0sImJ1ZmZlcnMiOlt7ImJ5",
-        "dGVMZW5ndGgiOjgwfV0sIm1lc2hlcyI6W3sibmFtZSI6InRyaWFuZ2xlIiwicHJpbWl0aXZlcyI6W3siYXR0cmli",
-        "dXRlcyI6eyJOT1JNQUwiOjEsIlBPU0lUSU9OIjowfSwiaW5kaWNlcyI6MiwibW9kZSI6NH1dfV0sIm5vZGVzIjpb",
-        "eyJtZXNoIjowLCJuYW1lIjoidHJpYW5nbGUifV0sInNjZW5lIjowLCJzY2VuZXMiOlt7Im5vZGVzIjpbMF19XX0g",
-        "ICBQAAAAQklOAAAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAA",
-        "AACAPwAAAAAAAAAAAACAPwAAAQACAAAA",
+const MESH_REGRESSIONS: &[(&str, &str)] = &[
+    (
+        // A .glb whose NORMAL accessor says VEC2 over VEC3 data: the gltf crate's reader
+        // asserted the element size (gltf_load::Loader::check_accessor now checks the type).
+        "crash-1e9b4d7b: NORMAL declared VEC2",
+        concat!(
+            "Z2xURgIAAAAwAwAAxAIAAEpTT057ImFjY2Vzc29ycyI6W3siYnVmZmVyVmlldyI6MCwiY29tcG9uZW50VHlwZSI6",
+            "NTEyNiwiY291bnQiOjMsIm1heCI6WzEuMCwxLjAsMC4wXSwibWluIjpbMC4wLDAuMCwwLjBdLCJ0eXBlIjoiVkVD",
+            "MyJ9LHsiYnVmZmVyVmlldyI6MSwiY29tcG9uZW50VHlwZSI6NTEyNiwiY291bnQiOjMsInR5cGUiOiJWRUMyIn0s",
+            "eyJidWZmZXJWaWV3IjoyLCJjb21wb25lbnRUeXBlIjo1MTIzLCJjb3VudCI6MywidHlwZSI6IlNDQUxBUiJ9XSwi",
+            "YXNzZXQiOnsiZ2VuZXJhdG9yIjoicGFpbnRiYWtlIDAuMS4wIiwidmVyc2lvbiI6IjIuMCJ9LCJidWZmZXJWaWV3",
+            "cyI6W3siYnVmZmVyIjowLCJieXRlTGVuZ3RoIjozNiwiYnl0ZU9mZnNldCI6MCwidGFyZ2V0IjozNDk2Mn0seyJi",
+            "dWZmZXIiOjAsImJ5dGVMZW5ndGgiOjM2LCJieXRlT2Zmc2V0IjozNiwidGFyZ2V0IjozNDk2Mn0seyJidWZmZXIi",
+            "OjAsImJ5dGVMZW5ndGgiOjYsImJ5dGVPZmZzZXQiOjcyLCJ0YXJnZXQiOjM0OTYzfV0sImJ1ZmZlcnMiOlt7ImJ5",
+            "dGVMZW5ndGgiOjgwfV0sIm1lc2hlcyI6W3sibmFtZSI6InRyaWFuZ2xlIiwicHJpbWl0aXZlcyI6W3siYXR0cmli",
+            "dXRlcyI6eyJOT1JNQUwiOjEsIlBPU0lUSU9OIjowfSwiaW5kaWNlcyI6MiwibW9kZSI6NH1dfV0sIm5vZGVzIjpb",
+            "eyJtZXNoIjowLCJuYW1lIjoidHJpYW5nbGUifV0sInNjZW5lIjowLCJzY2VuZXMiOlt7Im5vZGVzIjpbMF19XX0g",
+            "ICBQAAAAQklOAAAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAA",
+            "AACAPwAAAAAAAAAAAACAPwAAAQACAAAA",
+        ),
     ),
-)];
+    (
+        // A .glb whose header declares a length of 0: the gltf crate subtracted the
+        // 12-byte header from it unchecked (gltf_load::check_glb_header).
+        "crash-c700ce11: GLB length below the header",
+        concat!(
+            "Z2xURgIAAAAAAAAAAgAAADADAADEAgAASlNPTnsiYWNjZXNzb3JzIjpbeyJidWZmZXJWaWV3IjowLCJjb21wb25l",
+            "bnRUeXBlIjo1MTI2LCJjb3VudCI6MywibWF4IjpbMS4wLDEuMCwwLjBdLCJtaW4iOlswLjAsMC4wLDAuMF0sInR5",
+            "cGUiOiJWRUMzIn0seyJidWZmZXJWaeV3IjoxLCJjb21wb25lbnRUeXBlIjo1MTI2LCJjb3VudCI6MywidHlwZSI6",
+            "IlZFQzMifSx7ImJ1ZmZlclZpZXciOjIsImNvbXBvbmVudFR5cGUiOjUxMjMsImNvdW50IjozLCJ0eXBlIjoiU0NB",
+            "TEFSIn1dLCJhc3NldCI6eyJnZW5lcmF0b3IiOiJwYWludGJha2UgMC4xLjAiLCJ2ZXJzaW9uIjoiMi4wIn0sImJ1",
+            "ZmZlclZpZXdzIjpbeyJidWZmZXIiOjAsImJ5dGVMZW5ndGgiOjM2LCJieXRlT2Zmc2V0IjowLCJ0YXJnZXQiOjM0",
+            "OTYyfSx7ImJ1ZmZlciI6MCwiYnl0ZUxlbmd0aCI6MzYsImJ5dGVPZmZzZXQiOjM2LCJ0YXJnZXQiOjM0OTYyfSx7",
+            "ImJ1ZmZlciI6MCwiYnl0ZUxlbmd0aCI6NiwiYnl0ZU9mZnNldCI6NzIsInRhcmdldCI6MzQ5NjN9XSwiYnVmZmVy",
+            "cyI6W3siYnl0ZUxlbmd0aCI6ODB9XSwibWVzaGVzIjpbeyJuYW1lIjoidHJpYW5nbGUiLCJwcmltaXRpdmVzIjpb",
+            "eyJhdHRyaWJ1dGVzIjp7Ik5PUk1BTCI6MSwiUE9TSVRJT04iOjB9LCJpbmRpY2VzIjoyLCJtb2RlIjo0fV19XSwi",
+            "bm9kZXMiOlt7Im1lc2giOjAsIm5hbWUiOiJ0cmlhbmdsZSJ9XSwic2NlbmUiOjAsInNjZW5lcyI6W3sibm9kZXMi",
+            "OlswXX1dfSAgIFAAAABCSU4AAAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/",
+            "AAAAAAAAAABycyI6W3siYnVmZmVyVmlldyI6MAIAAAA=",
+        ),
+    ),
+];
 
 #[test]
 fn fuzz_regressions_pass_the_fuzz_checks() {

@@ -30,6 +30,7 @@ pub fn from_bytes(
     path: &Path,
     read_uri: &mut dyn FnMut(&str) -> Result<Vec<u8>>,
 ) -> Result<(Mesh, MeshStats)> {
+    check_glb_header(bytes).map_err(|m| mesh_error(path, m))?;
     let gltf = gltf::Gltf::from_slice(bytes)
         .map_err(|e| mesh_error(path, format!("not a valid glTF file: {e}")))?;
     let buffers = load_buffers(&gltf, path, read_uri)?;
@@ -71,6 +72,23 @@ pub fn from_bytes(
     stats.degenerate_triangles = counted.degenerate_triangles;
     stats.unreferenced_vertices = counted.unreferenced_vertices;
     Ok((mesh, stats))
+}
+
+/// Refuses a GLB whose header declares fewer bytes than the 12-byte header itself. The
+/// gltf crate subtracts the header size from that length unchecked, which overflows (a
+/// panic where overflow checks are on, as in debug builds; found by fuzzing).
+fn check_glb_header(bytes: &[u8]) -> std::result::Result<(), String> {
+    if let Some(header) = bytes.strip_prefix(b"glTF")
+        && let Some(length) = header.get(4..8)
+    {
+        let length = u32::from_le_bytes(length.try_into().expect("four bytes"));
+        if length < 12 {
+            return Err(format!(
+                "not a valid glTF file: the GLB header declares {length} bytes, less than the header"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Loads every buffer of a parsed glTF: the GLB BIN chunk, base64 data URIs, or files
