@@ -1514,9 +1514,10 @@ fn triangle_with_normals() -> serde_json::Value {
     })
 }
 
-/// Accessors whose type, count or stride the gltf crate's readers trust: each of these
-/// panicked in the loader (the first was found by fuzzing, docs/fuzzing.md) and must be
-/// refused; node transforms that overflow the float range likewise.
+/// Accessors whose type, count, stride or existence the gltf crates trust: each of these
+/// panicked in the loader or was read as garbage (the first and the missing accessor were
+/// found by fuzzing, docs/fuzzing.md) and must be refused; node transforms that overflow
+/// the float range likewise.
 #[test]
 fn gltf_with_wrong_accessor_types_is_refused() {
     let honest = triangle_with_normals();
@@ -1528,7 +1529,7 @@ fn gltf_with_wrong_accessor_types_is_refused() {
     .expect("the honest file loads");
     assert_eq!(mesh.triangle_count(), 1);
     type Edit = fn(&mut serde_json::Value);
-    let cases: [(&str, Edit, &str); 10] = [
+    let cases: [(&str, Edit, &str); 11] = [
         (
             "NORMAL declared VEC2",
             |j| j["accessors"][1]["type"] = "VEC2".into(),
@@ -1573,6 +1574,11 @@ fn gltf_with_wrong_accessor_types_is_refused() {
             "POSITION count 0",
             |j| j["accessors"][0]["count"] = 0.into(),
             "count 0",
+        ),
+        (
+            "POSITION refers to a missing accessor",
+            |j| j["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = 9.into(),
+            "refers to accessor 9, but there are 3",
         ),
         (
             "POSITION byteStride 4",
@@ -1739,6 +1745,24 @@ const MESH_REGRESSIONS: &[(&str, &str)] = &[
             "bm9kZXMiOlt7Im1lc2giOjAsIm5hbWUiOiJ0cmlhbmdsZSJ9XSwic2NlbmUiOjAsInNjZW5lcyI6W3sibm9kZXMi",
             "OlswXX1dfSAgIFAAAABCSU4AAAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/",
             "AAAAAAAAAABycyI6W3siYnVmZmVyVmlldyI6MAIAAAA=",
+        ),
+    ),
+    (
+        // A .gltf without accessors whose POSITION refers to accessor 0: gltf-json's
+        // validation indexed the accessors before checking (gltf_load::parse).
+        "crash-61963ea4: POSITION refers to a missing accessor",
+        concat!(
+            "eyJhY2Nlc3NvcnciOlt7ImJ1ZmZlclZpZXciOjAsImNvbXBvbmVudFR5cGUiOjUxMjYsImNvdW50Ijo0LCJtYXgi",
+            "OlsxLDEsMF0sIm1pbiI6WzAsMCwwXSwidHlwZSI6IlZFQzMifSx7ImJ1ZmZlclZpZXciOjEsImNvbXBvbmVudFR5",
+            "cGUiOjUxMjMsImNvdW50Ijo0LCJ0eXBlIjoiU0NBTEFSIn0seyJidWZmZXJWaWV3IjoyLCJjb21wb25lbnRUeXBl",
+            "Ijo1MTIzLCJjb3VudCI6NCwibm9ybWFsaXplZCI6dHJ1ZSwidHlwZSI6IlZFQzIifV0sImFzc2V0Ijp7InZlcnNp",
+            "b24iOiIyLjAifSwiYnVmZmVyVmlld3MiOlt7ImJ1ZmZlciI6MCwiYnl0ZUxlbmd0aCI6NDgsImJ5dGVPZmZzZXQi",
+            "OjB9LHsiYnVmZmVyIjowLCJieXRlTGVuZ3RoIjo4LCJieXRlT2Zmc2V0Ijo0OH0seyJidWZmZXIiOjAsImJ5dGVM",
+            "ZW5ndGgiOjE2LCJieXRlT2Zmc2V0Ijo1Nn1dLCJidWZmZXJzIjpbeyJieXRlTGVuZ3RoIjo3MiwidXJpIjoiYnVm",
+            "ZmVyLmJpbiJ9XSwibWVzaGVzIjpbeyJuYW1lIjoic2VlZCIsInByaW1pdGl2ZXMiOlt7ImF0dHJpYnV0ZXMiOnsi",
+            "UE9TSVRJT04iOjAsIlRFWENPT1JEXzAiOjJ9LCJpbmRpY2VzIjoxLCJtb2RlIjo0fV19XSwibm9kZXMiOlt7Im1l",
+            "c2giOjAsInNjYWxlIjpbMSwyLDFdLCJ0cmFuc2xhdGlvbiI6WzAsMCwtMV19XSwic2NlbmUiOjAsInNjZW5lcyI6",
+            "W3sibm9kZXMiOlswXX1dfQ==",
         ),
     ),
 ];

@@ -30,9 +30,7 @@ pub fn from_bytes(
     path: &Path,
     read_uri: &mut dyn FnMut(&str) -> Result<Vec<u8>>,
 ) -> Result<(Mesh, MeshStats)> {
-    check_glb_header(bytes).map_err(|m| mesh_error(path, m))?;
-    let gltf = gltf::Gltf::from_slice(bytes)
-        .map_err(|e| mesh_error(path, format!("not a valid glTF file: {e}")))?;
+    let gltf = parse(bytes).map_err(|m| mesh_error(path, format!("not a valid glTF file: {m}")))?;
     let buffers = load_buffers(&gltf, path, read_uri)?;
 
     let scene = gltf
@@ -74,9 +72,44 @@ pub fn from_bytes(
     Ok((mesh, stats))
 }
 
+/// Parses and validates glTF bytes as `gltf::Gltf::from_slice` does, after the checks
+/// that the gltf crates themselves skip and would panic on instead (both found by
+/// fuzzing): the GLB header's length, and the POSITION accessor index, which gltf-json's
+/// validation reads before it has checked that the accessor exists.
+fn parse(bytes: &[u8]) -> std::result::Result<gltf::Gltf, String> {
+    use gltf::json::validation::Validate;
+    check_glb_header(bytes)?;
+    let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| e.to_string())?;
+    let root = gltf.document.as_json();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            if let Some(index) = primitive
+                .attributes
+                .values()
+                .find(|i| i.value() >= root.accessors.len())
+            {
+                return Err(format!(
+                    "mesh {m} primitive {p} refers to accessor {}, but there are {}",
+                    index.value(),
+                    root.accessors.len()
+                ));
+            }
+        }
+    }
+    let mut errors = Vec::new();
+    root.validate(root, gltf::json::Path::new, &mut |path, error| {
+        errors.push((path(), error))
+    });
+    if errors.is_empty() {
+        Ok(gltf)
+    } else {
+        Err(gltf::Error::Validation(errors).to_string())
+    }
+}
+
 /// Refuses a GLB whose header declares fewer bytes than the 12-byte header itself. The
 /// gltf crate subtracts the header size from that length unchecked, which overflows (a
-/// panic where overflow checks are on, as in debug builds; found by fuzzing).
+/// panic where overflow checks are on, as in debug builds).
 fn check_glb_header(bytes: &[u8]) -> std::result::Result<(), String> {
     if let Some(header) = bytes.strip_prefix(b"glTF")
         && let Some(length) = header.get(4..8)
@@ -84,7 +117,7 @@ fn check_glb_header(bytes: &[u8]) -> std::result::Result<(), String> {
         let length = u32::from_le_bytes(length.try_into().expect("four bytes"));
         if length < 12 {
             return Err(format!(
-                "not a valid glTF file: the GLB header declares {length} bytes, less than the header"
+                "the GLB header declares {length} bytes, less than the header"
             ));
         }
     }
