@@ -1621,6 +1621,35 @@ fn gltf_with_wrong_accessor_types_is_refused() {
             "{message}"
         );
     }
+
+    // A primitive with fewer than three indices makes no triangle: it is skipped (and
+    // counted) rather than kept as an empty part, which would export as empty accessors.
+    let mut json = honest.clone();
+    json["accessors"]
+        .as_array_mut()
+        .unwrap()
+        .push(serde_json::json!(
+        { "bufferView": 2, "componentType": 5123, "count": 2, "type": "SCALAR" }));
+    let primitives = json["meshes"][0]["primitives"].as_array_mut().unwrap();
+    primitives.insert(
+        0,
+        serde_json::json!({ "attributes": { "POSITION": 0 }, "indices": 3 }),
+    );
+    let (mesh, stats) = gltf_load::from_bytes(
+        json.to_string().as_bytes(),
+        Path::new("short.gltf"),
+        &mut |_| unreachable!(),
+    )
+    .expect("a file with one usable primitive loads");
+    println!(
+        "two indices: {} part(s), {} primitive(s) skipped",
+        mesh.parts.len(),
+        stats.skipped_primitives
+    );
+    assert_eq!((mesh.parts.len(), stats.skipped_primitives), (1, 1));
+    let glb = mesh_glb(&mesh).unwrap();
+    gltf_load::from_bytes(&glb, Path::new("again.glb"), &mut |_| unreachable!())
+        .expect("it exports and loads again");
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1763,6 +1792,45 @@ const MESH_REGRESSIONS: &[(&str, &str)] = &[
             "UE9TSVRJT04iOjAsIlRFWENPT1JEXzAiOjJ9LCJpbmRpY2VzIjoxLCJtb2RlIjo0fV19XSwibm9kZXMiOlt7Im1l",
             "c2giOjAsInNjYWxlIjpbMSwyLDFdLCJ0cmFuc2xhdGlvbiI6WzAsMCwtMV19XSwic2NlbmUiOjAsInNjZW5lcyI6",
             "W3sibm9kZXMiOlswXX1dfQ==",
+        ),
+    ),
+    (
+        // A .glb whose first primitive has a single index: it loaded as a part without
+        // triangles, which the exporter wrote back with a count-0 accessor that the loader
+        // refuses (gltf_load::Loader::primitive now skips such primitives).
+        "crash-cd93775d: a primitive with one index",
+        concat!(
+            "Z2xURgIAAAD8BwAAyAYAAEpTT057ImFjY2Vzc29ycyI6W3siYnVmZmVyVmlldyI6MCwiY29tcG9uZW50VHlwZSI6",
+            "NTEyNiwiY291bnQiOjQsIm1heCI6WzEuMCwxLjAsMC4wXSwibWluIjpbMC4wLDAuMCwwLjBdLCJ0eXBlIjoiVkVD",
+            "MyJ9LHsiYnVmZmVyVmlldyI6MSwiY29tcG9uZW50VHlwZSI6NTEyNiwiY291bnQiOjQsInR5cGUiOiJWRUMzIn0s",
+            "eyJidWZmZXJWaWV3IjoyLCJjb21wb25lbnRUeXBlIjo1MTI2LCJjb3VudCI6NCwidHlwZSI6IlZFQzIifSx7ImJ1",
+            "ZmZlclZpZXciOjMsImNvbXBvbmVudFR5cGUiOjUxMjMsImNvdW50IjoxLCJ0eXBlIjoiU0NBTEFSIn0seyJidWZm",
+            "ZXJWaWV3Ijo0LCJjb21wb25lbnRUeXBlIjo1MTI2LCJjb3VudCI6NCwibWF4IjpbMS4wLDEuMCwwLjBdLCJtaW4i",
+            "OlswLjAsMC4wLDAuMF0sInR5cGUiOiJWRUMzIn0seyJidWZmZXJWaWV3Ijo1LCJjb21wb25lbnRUeXBlIjo1MTI2",
+            "LCJjb3VudCI6NCwidHlwZSI6IlZFQzMifSx7ImJ1ZmZlclZpZXciOjYsImNvbXBvbmVudFR5cGUiOjUxMjYsImNv",
+            "dW50Ijo0LCJ0eXBlIjoiVkVDMiJ9LHsiYnVmZmVyVmlldyI6NywiY29tcG9uZW50VHlwZSI6NTEyMywiY291bnQi",
+            "OjYsInR5cGUiOiJTQ0FMQVIifV0sImFzc2V0Ijp7ImdlbmVyYXRvciI6InBhaW50YmFrZSAwLjEuMCIsInZlcnNp",
+            "b24iOiIyLjAifSwiYnVmZmVyVmlld3MiOlt7ImJ1ZmZlciI6MCwiYnl0ZUxlbmd0aCI6NDgsImJ5dGVPZmZzZXQi",
+            "OjAsInRhcmdldCI6MzQ5NjJ9LHsiYnVmZmVyIjowLCJieXRlTGVuZ3RoIjo0OCwiYnl0ZU9mZnNldCI6MjQsInRh",
+            "cmdldCI6MzQ5NjJ9LHsiYnVmZmVyIjowLCJieXRlTGVuZ3RoIjozMiwiYnl0ZU9mZnNldCI6OTYsInRhcmdldCI6",
+            "MzQ5NjJ9LHsiYnVmZmVyIjowLCJieXRlTGVuZ3RoIjoxMiwiYnl0ZU9mZnNldCI6MTI4LCJ0YXJnZXQiOjM0OTYz",
+            "fSx7ImJ1ZmZlciI6MCwiYnl0ZUxlbmd0aCI6NDgsImJ5dGVPZmZzZXQiOjE0MCwidGFyZ2V0IjozNDk2Mn0seyJi",
+            "dWZmZXIiOjAsImJ5dGVMZW5ndGgiOjQ4LCJieXRlT2Zmc2V0IjoxODgsInRhcmdldCI6MzQ5NjJ9LHsiYnVmZmVy",
+            "IjowLCJieXRlTGVuZ3RoIjozMiwiYnl0ZU9mZnNldCI6MjM2LCJ0YXJnZXQiOjM0OTYyfSx7ImJ1ZmZlciI6MCwi",
+            "Ynl0ZUxlbmd0aCI6MTIsImJ5dGVPZmZzZXQiOjI2OCwidGFyZ2V0IjozNDk2M31dLCJidWZmZXJzIjpbeyJieXRl",
+            "TGVuZ3RoIjoyODB9XSwibWVzaGVzIjpbeyJuYW1lIjoiYSIsInByaW1pdGl2ZXMiOlt7ImF0dHJpYnV0ZXMiOnsi",
+            "Tk9STUFMIjoxLCJQT1NJVElPTiI6MCwiVEVYQ09PUkRfMCI6Mn0sImluZGljZXMiOjMsIm1vZGUiOjR9XX0seyJu",
+            "YW1lIjoiYiIsInByaW1pdGl2ZXMiOlt7ImF0dHJpYnV0ZXMiOnsiTk9STUFMIjo1LCJQT1NJVElPTiI6NCwiVEVY",
+            "Q09PUkRfMCI6Nn0sImluZGljZXMiOjcsIm1vZGUiOjR9XX1dLCJub2RlcyI6W3siY2hpbGRyZW4iOlsxLDJdLCJt",
+            "YXRyaXgiOlsxLjc1NTE2NTEwMDA5NzY1NjIsMC4wLC0wLjk1ODg1MTA5OTAxNDI4MjIsMC4wLDAuMCwxLjAsMC4w",
+            "LDAuMCwwLjQ3OTQyNTU0OTUwNzE0MTEsMC4wLDAuODc3NTgyNTUwMDQ4ODI4MSwwLjAsMC4wLDEuMCwwLjAsMS4w",
+            "XSwibmFtZSI6InJvb3QifSx7Im1lc2giOjAsIm5hbWUiOiJhIn0seyJtYXRyaXgiOlsxLjAsMC4wLDAuMCwwLjAs",
+            "MC4wLDEuMCwwLjAsMC4wLDAuMCwwLjAsMS4wLDAuMCwwLjAsMC4wLDEuMCwxLjBdLCJtZXNoIjoxLCJuYW1lIjoi",
+            "YiJ9XSwic2NlbmUiOjAsInNjZW5lcyI6W3sibm9kZXMiOlswXX1dfRgBAABCSU4AAAAAAAAAAAAAAAAAAACAPwAA",
+            "AAAAAAAAAACAPwAAgD8AAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAIA/AAAAAAAAAAAAAIA/",
+            "AAAAAAAAAAAAAIA/AAAAAAAAAAAAAIA/AAAAAAAAgD8AAIA/AAAAAAAAgD8AAAEAAgAAAAIAAwAAAAAAAAAAAAAA",
+            "AAAAAIA/AAAAAAAAAAAAAIA/AACAPwAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAgD8AAAAA",
+            "AAAAAAAAgD8AAAAAAAAAAAAAgD8AAAAAAAAAAAAAgD8AAAAAAACAPwAAgD8AAAAAAACAPwAAAQACAAAAAgADAA==",
         ),
     ),
 ];

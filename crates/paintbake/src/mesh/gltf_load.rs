@@ -294,6 +294,13 @@ impl Loader<'_> {
             )));
         }
         let indices = triangle_list(mode, &raw_indices);
+        // Fewer than three indices make no triangle. Such a primitive is skipped like a
+        // line, not kept as an empty part: the exporter would write it back with empty
+        // accessors, which glTF forbids (found by fuzzing the round trip).
+        if indices.is_empty() {
+            self.stats.skipped_primitives += 1;
+            return Ok(None);
+        }
 
         let normals = match primitive.get(&gltf::Semantic::Normals) {
             Some(accessor) => {
