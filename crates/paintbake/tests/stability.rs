@@ -1529,7 +1529,7 @@ fn gltf_with_wrong_accessor_types_is_refused() {
     .expect("the honest file loads");
     assert_eq!(mesh.triangle_count(), 1);
     type Edit = fn(&mut serde_json::Value);
-    let cases: [(&str, Edit, &str); 11] = [
+    let cases: [(&str, Edit, &str); 12] = [
         (
             "NORMAL declared VEC2",
             |j| j["accessors"][1]["type"] = "VEC2".into(),
@@ -1601,7 +1601,12 @@ fn gltf_with_wrong_accessor_types_is_refused() {
                 j["nodes"][0] = serde_json::json!(
                     { "mesh": 0, "scale": [1e38, 1e38, 1e38], "translation": [3e38, 0, 0] });
             },
-            "not finite in world space",
+            "in world space, beyond ±1e12 m",
+        ),
+        (
+            "POSITION beyond 1e12 m in world space",
+            |j| j["nodes"][0] = serde_json::json!({ "mesh": 0, "scale": [2e12, 1, 1] }),
+            "in world space, beyond ±1e12 m",
         ),
     ];
     for (case, edit, needle) in cases {
@@ -1621,6 +1626,16 @@ fn gltf_with_wrong_accessor_types_is_refused() {
             "{message}"
         );
     }
+
+    // A planet-sized mesh (a million kilometres) is still accepted.
+    let mut json = honest.clone();
+    json["nodes"][0] = serde_json::json!({ "mesh": 0, "scale": [1e9, 1e9, 1e9] });
+    gltf_load::from_bytes(
+        json.to_string().as_bytes(),
+        Path::new("big.gltf"),
+        &mut |_| unreachable!(),
+    )
+    .expect("coordinates of 1e9 m load");
 
     // A primitive with fewer than three indices makes no triangle: it is skipped (and
     // counted) rather than kept as an empty part, which would export as empty accessors.
@@ -1831,6 +1846,46 @@ const MESH_REGRESSIONS: &[(&str, &str)] = &[
             "AAAAAAAAAAAAAIA/AAAAAAAAAAAAAIA/AAAAAAAAgD8AAIA/AAAAAAAAgD8AAAEAAgAAAAIAAwAAAAAAAAAAAAAA",
             "AAAAAIA/AAAAAAAAAAAAAIA/AACAPwAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAgD8AAAAA",
             "AAAAAAAAgD8AAAAAAAAAAAAAgD8AAAAAAAAAAAAAgD8AAAAAAACAPwAAgD8AAAAAAACAPwAAAQACAAAAAgADAA==",
+        ),
+    ),
+    (
+        // A .glb of a sphere whose positions the fuzzer turned into values up to 1e36: finite,
+        // but the BVH builder's surface-area costs overflowed and obvhs panicked
+        // (gltf_load::Loader::primitive now bounds world-space coordinates).
+        "crash-5002b83e: coordinates near 1e36",
+        concat!(
+            "Z2xURgIAAAAICAAAlAMAAEpTT057ImFjY2Vzc29ycyI6W3siYnVmZmVyVmlldyI6MCwiY29tcG9uZW50VHlwZSI6",
+            "NTEyNiwiY291bnQiOjI4LCJtYXgiOlswLjQzMzAxMjcyMzkyMjcyOTUsMC41LDAuMzc1MDAwMDI5ODAyMzIyNF0s",
+            "Im1pbiI6Wy0wLjQzMzAxMjcyMzI3MjkyOTUsLTAuNSwtMC4zNzUwMDAwMjk4MDIzMjI0XSwidHlwZSI6IlZFQzMi",
+            "fSx7ImJ1ZmZlclZpZXciOjEsImNvbXBvbmVudFR5cGUiOjUxMjYsImNvdW50IjoyOCwidHlwZSI6IlZFQzMifSx7",
+            "ImJ1ZmZlclZpZXciOjIsImNvbXBvbmVudFR5cGUiOjUxMjYsImNvdW50IjoyOCwidHlwZSI6IlZFQzIifSx7ImJ1",
+            "ZmZlclZpZXciOjMsImNvbXBvbmVudFR5cGUiOjUxMjMsImNvdW50IjoxMDgsInR5cGUiOiJTQ0FMQVIifV0sImFz",
+            "c2V0Ijp7ImdlbmVyYXRvciI6InBhaW50YmFrZSAwLjEuMCIsInZlcnNpb24iOiIyLjAifSwiYnVmZmVyVmlld3Mi",
+            "Olt7ImJ1ZmZlciI6MCwiYnl0ZUxlbmd0aCI6MzM2LCJieXRlT2Zmc2V0IjowLCJ0YXJnZXQiOjM0OTYyfSx7ImJ1",
+            "ZmZlciI6MCwiYnl0ZUxlbmd0aCI6MzM2LCJieXRlT2Zmc2V0IjozMzYsInRhcmdldCI6MzQ5NjJ9LHsiYnVmZmVy",
+            "IjowLCJieXRlTGVuZ3RoIjoyMjQsImJ5dGVPZmZzZXQiOjY3MiwidGFyZ2V0IjozNDk2Mn0seyJidWZmZXIiOjAs",
+            "ImJ5dGVMZW5ndGgiOjIxNiwiYnl0ZU9mZnNldCI6ODk2LCJ0YXJnZXQiOjM0OTYzfV0sImJ1ZmZlcnMiOlt7ImJ5",
+            "dGVMZW5ndGgiOjExMTJ9XSwibWVzaGVzIjpbeyJuYW1lIjoic3BoZXJlIiwicHJpbWl0aXZlcyI6W3siYXR0cmli",
+            "dXRlcyI6eyJOT1JNQUwiOjAsIlBPU0lUSU9OIjowLCJURVhDT09SRF8wIjoyfSwiaW5kaWNlcyI6MywibW9kZSI6",
+            "NH1dfV0sIm5vZGVzIjpbeyJtZXNoIjowLCJuYW1lIjoic3BoZXJlIn1dLCJzY2VuZSI6MCwic2NlbmVzIjpbeyJu",
+            "b2RlcyI6WzBdfV19WAQAAEJJTgAAAAAAAAAAPwAAAIAAAAAAAAAAPwAAAIAAAACAAAAAPwAAAIAAAACAAAAAPwAA",
+            "AAAAAACAAAAAPwAAAAAAAAAAAAAAPwAAAAAAAAAAAAAAPwAAAIDYs90+//9/eyJhY2Nlc3NvcnMiOlt7ImJ1ZmZl",
+            "clZpZXciOjAsImNvbXBvbmVudFR5cGUiOjUxMjYsImNvdW50Ijo0LCJtYXgiOlsxLDEsMF0sIm1pbiI6WzAsMCww",
+            "XSwidHlwZSI6IlZFQzMifSx7ImJ1ZmZlclZpZXciOjEsImNvbXBvbmVudFR5cGUiOjUxMjMsImNvdW50Ijo0LCJ0",
+            "eXBlIjoiU0NBTEFSIn1dLCJhc3NldCI6eyJ2ZXJzaW9uIjoiMi4wIn0sImJ1ZmZlclZpZXdzIjpbeyJidWZmZXIi",
+            "OjAsImJ5dGVMZW5ndGgiOjQ4LCJieXRlT2Zmc2V0IjowfSx7ImJ1ZmZlciI6MCwiYnl0ZUxlbmd0aCI6OCwiYnl0",
+            "ZU9mZnNldCI6NDh9LHsiYnVmZmVyIjowLCJieXRlTGVuZ3RoIjoxNiwiYnl0ZU9mZnNldCI6NTZ9XSwiYnVmZmVy",
+            "cyI6W3siYnl0ZUxlbmd0aCI6NzIsInVyaSI6ImRhdGE6YXBwbGljYXRpb24vb2N0ZXQtc3RyZWFtO2Jhc2U2NCxB",
+            "QUFBQUFBQUFBQUFBQUFBQUFDQVB3QUFBQUFBQUFBQUFBQ0FQd0FBZ0Q4QUFBQUFBQUFBQUFBQWdEOEFBQUFBQUFB",
+            "QkFBSUFBd0FBQUFBQS8vOEFBUC8vLy84QUFQLy8ifV0sIm1lc2hlcyI6W3sibmFtZSI6InNlZWQiLCJwcmltaXRp",
+            "dmVzIjpbeyJhdHRyaWJ1dGVzIjp7IlBPU0lUSU9OIjowfSwiaW5kaWNlcyI6MSwibW9kZSI6Nn1dfV0sIm5vZGVz",
+            "IjpbeyJtZXNoIjowLCJzY2FsZSI6WzEsMiwxXSwidHJhbnNsYXRpb24iOlswLDAsLTFdfV0sInNjZW5lIjowLCJz",
+            "Y2VuZXMiOlt7Im5vZGVzIjpbMF19XX0+Z2YmPzQzsz5nZiY/AAAAP2dmJj9nZiY/Z2YmP8zMTD9nZiY/MzNzP2dm",
+            "Jj/NzEw9MzNzP83MTD4zM3M/NDOzPjMzcz8AAAA/MzNzP2dmJj8zM3M/zMxMPzMzcz8zM3M/MzNzPwAABwAIAAAA",
+            "CAABAAEACAAJAAEACQACAAIACQAKAAIACgADAAMACgALAAMACwAEAAQACwAMAAQADAAFAAUADAANAAUADQAGAAcA",
+            "DgAPAAcADwAIAAgADwAQAAgAEAAJAAkAEAARAAkAEQAKAAoAEQASAAoAEgALAAsAEgATAAsAEwAMAAwAEwAUAAwA",
+            "FAANAA4AFQAWAA4AFgAPAA8AFgAXAA8AFwAQABAAFwAYABAAGAARABEAGAAZABEAGQASABIAGQAaABIAGgATABMA",
+            "GgAbABMAGwAUAA==",
         ),
     ),
 ];

@@ -14,6 +14,12 @@ use gltf::mesh::Mode;
 use super::{Mesh, MeshPart, MeshStats, Node, vertex_normals};
 use crate::error::{Error, Result};
 
+/// The largest world-space coordinate accepted, metres. The BVH builder sums surface
+/// areas (products of two extents) times triangle counts in f32; coordinates of 1e36, which
+/// are finite, overflowed those sums and made obvhs panic (found by fuzzing). A million
+/// million metres keeps every sum finite and is far beyond anything painted.
+pub const MAX_COORDINATE: f32 = 1e12;
+
 /// The most nodes deep a scene may nest; deeper trees are refused as malformed.
 const MAX_NODE_DEPTH: usize = 256;
 
@@ -265,15 +271,16 @@ impl Loader<'_> {
         if positions.iter().any(|p| !p.is_finite()) {
             return Err(error("POSITION holds NaN or infinite values".into()));
         }
-        // Finite values can still overflow under a large node transform, and everything
-        // after loading works in world space.
-        if positions
+        // Everything after loading works in world space, where finite values can still
+        // overflow under a large node transform, or be too large for the BVH's sums.
+        if let Some(p) = positions
             .iter()
-            .any(|p| !world.transform_point3(*p).is_finite())
+            .map(|p| world.transform_point3(*p))
+            .find(|p| !p.is_finite() || p.abs().max_element() > MAX_COORDINATE)
         {
-            return Err(error(
-                "POSITION is not finite in world space (the node transforms scale it past the float range)".into(),
-            ));
+            return Err(error(format!(
+                "POSITION reaches {p} in world space, beyond ±{MAX_COORDINATE:e} m (or past the float range)"
+            )));
         }
         let vertex_count = positions.len();
 
