@@ -14,6 +14,12 @@ use gltf::mesh::Mode;
 use super::{Mesh, MeshPart, MeshStats, Node, vertex_normals};
 use crate::error::{Error, Result};
 
+/// The largest world-space coordinate accepted, metres. The BVH builder sums surface
+/// areas (products of two extents) times triangle counts in f32; coordinates of 1e36, which
+/// are finite, overflowed those sums and made obvhs panic (found by fuzzing). A million
+/// million metres keeps every sum finite and is far beyond anything painted.
+pub const MAX_COORDINATE: f32 = 1e12;
+
 /// The most nodes deep a scene may nest; deeper trees are refused as malformed.
 const MAX_NODE_DEPTH: usize = 256;
 
@@ -30,8 +36,7 @@ pub fn from_bytes(
     path: &Path,
     read_uri: &mut dyn FnMut(&str) -> Result<Vec<u8>>,
 ) -> Result<(Mesh, MeshStats)> {
-    let gltf = gltf::Gltf::from_slice(bytes)
-        .map_err(|e| mesh_error(path, format!("not a valid glTF file: {e}")))?;
+    let gltf = parse(bytes).map_err(|m| mesh_error(path, format!("not a valid glTF file: {m}")))?;
     let buffers = load_buffers(&gltf, path, read_uri)?;
 
     let scene = gltf
@@ -71,6 +76,58 @@ pub fn from_bytes(
     stats.degenerate_triangles = counted.degenerate_triangles;
     stats.unreferenced_vertices = counted.unreferenced_vertices;
     Ok((mesh, stats))
+}
+
+/// Parses and validates glTF bytes as `gltf::Gltf::from_slice` does, after the checks
+/// that the gltf crates themselves skip and would panic on instead (both found by
+/// fuzzing): the GLB header's length, and the POSITION accessor index, which gltf-json's
+/// validation reads before it has checked that the accessor exists.
+fn parse(bytes: &[u8]) -> std::result::Result<gltf::Gltf, String> {
+    use gltf::json::validation::Validate;
+    check_glb_header(bytes)?;
+    let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| e.to_string())?;
+    let root = gltf.document.as_json();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            if let Some(index) = primitive
+                .attributes
+                .values()
+                .find(|i| i.value() >= root.accessors.len())
+            {
+                return Err(format!(
+                    "mesh {m} primitive {p} refers to accessor {}, but there are {}",
+                    index.value(),
+                    root.accessors.len()
+                ));
+            }
+        }
+    }
+    let mut errors = Vec::new();
+    root.validate(root, gltf::json::Path::new, &mut |path, error| {
+        errors.push((path(), error))
+    });
+    if errors.is_empty() {
+        Ok(gltf)
+    } else {
+        Err(gltf::Error::Validation(errors).to_string())
+    }
+}
+
+/// Refuses a GLB whose header declares fewer bytes than the 12-byte header itself. The
+/// gltf crate subtracts the header size from that length unchecked, which overflows (a
+/// panic where overflow checks are on, as in debug builds).
+fn check_glb_header(bytes: &[u8]) -> std::result::Result<(), String> {
+    if let Some(header) = bytes.strip_prefix(b"glTF")
+        && let Some(length) = header.get(4..8)
+    {
+        let length = u32::from_le_bytes(length.try_into().expect("four bytes"));
+        if length < 12 {
+            return Err(format!(
+                "the GLB header declares {length} bytes, less than the header"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Loads every buffer of a parsed glTF: the GLB BIN chunk, base64 data URIs, or files
@@ -147,6 +204,15 @@ impl Loader<'_> {
             ));
         }
         let world = parent_world * local;
+        if !world.is_finite() {
+            return Err(mesh_error(
+                self.path,
+                format!(
+                    "node {} has a world transform past the float range",
+                    node.index()
+                ),
+            ));
+        }
         let slot = self.nodes.len();
         self.node_slot[node.index()] = Some(slot);
         self.nodes.push(Node {
@@ -195,7 +261,7 @@ impl Loader<'_> {
         let positions_accessor = primitive
             .get(&gltf::Semantic::Positions)
             .ok_or_else(|| error("has no POSITION attribute".into()))?;
-        self.check_accessor(&positions_accessor, &label)?;
+        self.check_accessor(&positions_accessor, "POSITION", Kind::Vec3Float, &label)?;
         let reader = primitive.reader(|b| self.buffers.get(b.index()).map(|d| d.as_slice()));
         let positions: Vec<Vec3> = reader
             .read_positions()
@@ -205,11 +271,22 @@ impl Loader<'_> {
         if positions.iter().any(|p| !p.is_finite()) {
             return Err(error("POSITION holds NaN or infinite values".into()));
         }
+        // Everything after loading works in world space, where finite values can still
+        // overflow under a large node transform, or be too large for the BVH's sums.
+        if let Some(p) = positions
+            .iter()
+            .map(|p| world.transform_point3(*p))
+            .find(|p| !p.is_finite() || p.abs().max_element() > MAX_COORDINATE)
+        {
+            return Err(error(format!(
+                "POSITION reaches {p} in world space, beyond ±{MAX_COORDINATE:e} m (or past the float range)"
+            )));
+        }
         let vertex_count = positions.len();
 
         let raw_indices: Vec<u32> = match primitive.indices() {
             Some(accessor) => {
-                self.check_accessor(&accessor, &label)?;
+                self.check_accessor(&accessor, "indices", Kind::Index, &label)?;
                 reader
                     .read_indices()
                     .ok_or_else(|| error("indices cannot be read".into()))?
@@ -224,10 +301,17 @@ impl Loader<'_> {
             )));
         }
         let indices = triangle_list(mode, &raw_indices);
+        // Fewer than three indices make no triangle. Such a primitive is skipped like a
+        // line, not kept as an empty part: the exporter would write it back with empty
+        // accessors, which glTF forbids (found by fuzzing the round trip).
+        if indices.is_empty() {
+            self.stats.skipped_primitives += 1;
+            return Ok(None);
+        }
 
         let normals = match primitive.get(&gltf::Semantic::Normals) {
             Some(accessor) => {
-                self.check_accessor(&accessor, &label)?;
+                self.check_accessor(&accessor, "NORMAL", Kind::Vec3Float, &label)?;
                 let normals: Vec<Vec3> = reader
                     .read_normals()
                     .ok_or_else(|| error("NORMAL cannot be read".into()))?
@@ -252,7 +336,7 @@ impl Loader<'_> {
 
         let uvs = match primitive.get(&gltf::Semantic::TexCoords(0)) {
             Some(accessor) => {
-                self.check_accessor(&accessor, &label)?;
+                self.check_accessor(&accessor, "TEXCOORD_0", Kind::TexCoord, &label)?;
                 let uvs: Vec<Vec2> = reader
                     .read_tex_coords(0)
                     .ok_or_else(|| error("TEXCOORD_0 cannot be read".into()))?
@@ -297,9 +381,18 @@ impl Loader<'_> {
         }))
     }
 
-    /// Checks that an accessor lies inside its buffer view and the view inside its buffer,
-    /// so that reading it can never index out of bounds.
-    fn check_accessor(&self, accessor: &gltf::Accessor, label: &str) -> Result<()> {
+    /// Checks that accessor `what` has the type its reader reads (`kind`), lies inside its
+    /// buffer view and the view inside its buffer, so that reading it can never index out
+    /// of bounds. The gltf crate's readers trust the type, the count and the stride: a
+    /// mismatched type or a stride shorter than an element makes them panic, and a count
+    /// of 0 underflows.
+    fn check_accessor(
+        &self,
+        accessor: &gltf::Accessor,
+        what: &str,
+        kind: Kind,
+        label: &str,
+    ) -> Result<()> {
         let error = |message: String| {
             mesh_error(
                 self.path,
@@ -308,6 +401,17 @@ impl Loader<'_> {
         };
         if accessor.sparse().is_some() {
             return Err(error("sparse accessors are not supported".into()));
+        }
+        if !kind.accepts(accessor) {
+            return Err(error(format!(
+                "{what} is {:?} of {:?}, but must be {}",
+                accessor.dimensions(),
+                accessor.data_type(),
+                kind.describe()
+            )));
+        }
+        if accessor.count() == 0 {
+            return Err(error("has no elements (count 0)".into()));
         }
         let view = accessor
             .view()
@@ -323,6 +427,11 @@ impl Loader<'_> {
             .ok_or_else(|| error("its buffer view runs past the end of the buffer".into()))?;
         let element = accessor.size();
         let stride = view.stride().unwrap_or(element);
+        if stride < element {
+            return Err(error(format!(
+                "its buffer view's byteStride {stride} is shorter than one {element}-byte element"
+            )));
+        }
         let count = accessor.count();
         if count > 0 {
             let needed = (count - 1)
@@ -337,6 +446,41 @@ impl Loader<'_> {
             }
         }
         Ok(())
+    }
+}
+
+/// What an accessor holds, as the loader reads it (glTF 2.0, 3.7.2.1 and 3.7.2.2).
+#[derive(Clone, Copy, Debug)]
+enum Kind {
+    /// POSITION and NORMAL: VEC3 of FLOAT.
+    Vec3Float,
+    /// TEXCOORD_0: VEC2 of FLOAT, UNSIGNED_BYTE or UNSIGNED_SHORT.
+    TexCoord,
+    /// Indices: SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT.
+    Index,
+}
+
+impl Kind {
+    fn accepts(self, accessor: &gltf::Accessor) -> bool {
+        use gltf::accessor::{DataType as D, Dimensions};
+        let (dimensions, data) = (accessor.dimensions(), accessor.data_type());
+        match self {
+            Kind::Vec3Float => dimensions == Dimensions::Vec3 && data == D::F32,
+            Kind::TexCoord => {
+                dimensions == Dimensions::Vec2 && matches!(data, D::F32 | D::U8 | D::U16)
+            }
+            Kind::Index => {
+                dimensions == Dimensions::Scalar && matches!(data, D::U8 | D::U16 | D::U32)
+            }
+        }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            Kind::Vec3Float => "VEC3 of FLOAT",
+            Kind::TexCoord => "VEC2 of FLOAT, UNSIGNED_BYTE or UNSIGNED_SHORT",
+            Kind::Index => "SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT",
+        }
     }
 }
 
@@ -364,14 +508,14 @@ fn triangle_list(mode: Mode, indices: &[u32]) -> Vec<u32> {
 pub fn checked_relative_uri(uri: &str) -> std::result::Result<std::path::PathBuf, String> {
     let decoded = percent_decode(uri);
     if decoded.contains(':') {
-        return Err(format!("buffer URI '{uri}' uses an unsupported scheme"));
+        return Err(format!("URI '{uri}' uses an unsupported scheme"));
     }
     let path = Path::new(&decoded);
     if path
         .components()
         .any(|c| !matches!(c, Component::Normal(_) | Component::CurDir))
     {
-        return Err(format!("buffer URI '{uri}' leaves the file's folder"));
+        return Err(format!("URI '{uri}' leaves the file's folder"));
     }
     Ok(path.to_path_buf())
 }
