@@ -359,7 +359,7 @@ impl Loader<'_> {
         // the normal map rather than shading with garbage.
         let tangents = match primitive.get(&gltf::Semantic::Tangents) {
             Some(accessor) => {
-                self.check_accessor(&accessor, &label)?;
+                self.check_accessor(&accessor, "TANGENT", Kind::Vec4Float, &label)?;
                 reader.read_tangents().and_then(|read| {
                     let tangents: Vec<Vec4> = read.map(Vec4::from).collect();
                     (tangents.len() == vertex_count && tangents.iter().all(|t| t.is_finite()))
@@ -454,6 +454,8 @@ impl Loader<'_> {
 enum Kind {
     /// POSITION and NORMAL: VEC3 of FLOAT.
     Vec3Float,
+    /// TANGENT: VEC4 of FLOAT.
+    Vec4Float,
     /// TEXCOORD_0: VEC2 of FLOAT, UNSIGNED_BYTE or UNSIGNED_SHORT.
     TexCoord,
     /// Indices: SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT.
@@ -466,6 +468,7 @@ impl Kind {
         let (dimensions, data) = (accessor.dimensions(), accessor.data_type());
         match self {
             Kind::Vec3Float => dimensions == Dimensions::Vec3 && data == D::F32,
+            Kind::Vec4Float => dimensions == Dimensions::Vec4 && data == D::F32,
             Kind::TexCoord => {
                 dimensions == Dimensions::Vec2 && matches!(data, D::F32 | D::U8 | D::U16)
             }
@@ -478,6 +481,7 @@ impl Kind {
     fn describe(self) -> &'static str {
         match self {
             Kind::Vec3Float => "VEC3 of FLOAT",
+            Kind::Vec4Float => "VEC4 of FLOAT",
             Kind::TexCoord => "VEC2 of FLOAT, UNSIGNED_BYTE or UNSIGNED_SHORT",
             Kind::Index => "SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT",
         }
