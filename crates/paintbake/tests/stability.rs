@@ -183,6 +183,7 @@ fn bake_in_memory(
             kind: PaintingKind::Base,
             view: *v,
             images,
+            view_effect: None,
         })
         .collect();
     let baked = bake::bake(
