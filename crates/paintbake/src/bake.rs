@@ -416,7 +416,7 @@ pub fn hand_painted_chains(
 }
 
 /// 1 for atlas positions that hold a surface texel (interior or rim), 0 for the gutter.
-fn texels_present(texels: &TexelGeometry) -> Vec<f32> {
+pub(crate) fn texels_present(texels: &TexelGeometry) -> Vec<f32> {
     texels
         .index
         .iter()

@@ -106,16 +106,7 @@ pub fn table(runs: &[BenchRun]) -> String {
     );
     for r in runs {
         let t = &r.timings;
-        let (psnr, cov) = r
-            .accuracy
-            .as_ref()
-            .map(|a| {
-                (
-                    format!("{:.2}", a.levels.last().map_or(0.0, |l| l.psnr)),
-                    format!("{:.4}", a.coverage_of_seen),
-                )
-            })
-            .unwrap_or(("-".into(), "-".into()));
+        let (psnr, cov) = accuracy_cells(r, 2, 4).unwrap_or(("-".into(), "-".into()));
         out += &format!(
             "{:>10}  {:<15}  {:>7.3}  {:>7.3}  {:>8.3}  {:>5.3}  {:>8.3}  {:>6.3}  {:>8.3}  {:>8}  {:>10.3}  {:>8.2}  {:>11}  {:>13}  {:>8}\n",
             r.resolution,
@@ -139,6 +130,23 @@ pub fn table(runs: &[BenchRun]) -> String {
     out
 }
 
+/// The lit level's PSNR and the coverage of what the views see, formatted with the given
+/// decimals, for runs measured against the demo's truth.
+fn accuracy_cells(
+    run: &BenchRun,
+    psnr_decimals: usize,
+    coverage_decimals: usize,
+) -> Option<(String, String)> {
+    let a = run.accuracy.as_ref()?;
+    Some((
+        format!(
+            "{:.psnr_decimals$}",
+            a.levels.last().map_or(0.0, |l| l.psnr)
+        ),
+        format!("{:.coverage_decimals$}", a.coverage_of_seen),
+    ))
+}
+
 /// The preset's name as the scene/CLI spell it.
 pub fn preset_name(preset: BvhPreset) -> &'static str {
     match preset {
@@ -157,15 +165,7 @@ pub fn csv(runs: &[BenchRun]) -> String {
     );
     for r in runs {
         let t = &r.timings;
-        let psnr = r
-            .accuracy
-            .as_ref()
-            .and_then(|a| a.levels.last())
-            .map_or(String::new(), |l| format!("{:.3}", l.psnr));
-        let coverage = r
-            .accuracy
-            .as_ref()
-            .map_or(String::new(), |a| format!("{:.5}", a.coverage_of_seen));
+        let (psnr, coverage) = accuracy_cells(r, 3, 5).unwrap_or_default();
         out += &format!(
             "{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{:.4},{:.3},{},{},{}\n",
             r.resolution,

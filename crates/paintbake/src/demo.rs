@@ -263,6 +263,29 @@ pub struct DemoView {
     pub layer: u32,
 }
 
+impl DemoView {
+    /// The view of a square `size`² painting from this camera.
+    pub fn view(&self, size: u32) -> View {
+        let camera = Camera::new(
+            self.eye,
+            self.at,
+            self.up,
+            Projection::Perspective {
+                fov_y: DEMO_FOV_DEG.to_radians(),
+            },
+            1.0,
+        )
+        .expect("demo cameras are valid");
+        View {
+            camera,
+            width: size,
+            height: size,
+            layer: self.layer,
+            occlusion: true,
+        }
+    }
+}
+
 /// The demo's painting cameras: six layer-0 views around the vase; four that look past
 /// the body into each handle's opening, where the handles' inner sides face the body;
 /// and two layer-1 views that peel the handles to reach the body behind them.
@@ -334,23 +357,7 @@ pub fn write_painted_scene(
     let rendered: Vec<Vec<(String, Vec<u8>)>> = views
         .par_iter()
         .map(|v| {
-            let camera = Camera::new(
-                v.eye,
-                v.at,
-                v.up,
-                Projection::Perspective {
-                    fov_y: DEMO_FOV_DEG.to_radians(),
-                },
-                1.0,
-            )
-            .expect("demo cameras are valid");
-            let view = View {
-                camera,
-                width: size,
-                height: size,
-                layer: v.layer,
-                occlusion: true,
-            };
+            let view = v.view(size);
             let mut images = SHADES
                 .iter()
                 .map(|&shade| {
@@ -476,23 +483,7 @@ fn side_pattern_painting(
     size: u32,
 ) -> Result<(PaintingSpec, Vec<NamedFile>)> {
     let v = side_pattern_view();
-    let camera = Camera::new(
-        v.eye,
-        v.at,
-        v.up,
-        Projection::Perspective {
-            fov_y: DEMO_FOV_DEG.to_radians(),
-        },
-        1.0,
-    )
-    .expect("demo cameras are valid");
-    let view = View {
-        camera,
-        width: size,
-        height: size,
-        layer: 0,
-        occlusion: true,
-    };
+    let view = v.view(size);
     let mask = render_view(
         bvh,
         geometry,

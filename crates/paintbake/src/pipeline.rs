@@ -398,11 +398,7 @@ fn ktx2_files(dir: &Path, baked: &bake::Baked, texels: &TexelGeometry) -> Vec<(P
         levels
     };
     let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
-    let surface: Vec<f32> = texels
-        .index
-        .iter()
-        .map(|&i| if i == u32::MAX { 0.0 } else { 1.0 })
-        .collect();
+    let surface = bake::texels_present(texels);
     let grey = |values: &[f32]| -> Vec<glam::Vec4> {
         values
             .iter()
