@@ -1890,6 +1890,50 @@ const MESH_REGRESSIONS: &[(&str, &str)] = &[
     ),
 ];
 
+/// Mesh-loader inputs that fail only where debug assertions are on, in a third-party
+/// self-check rather than in paintbake: obvhs validates every BVH it builds under
+/// `cfg(debug_assertions)` with an absolute tolerance of 1e-5, which f32 rounding of
+/// valid coordinates around 1e8 m exceeds. Release builds (the ones shipped and tested)
+/// skip that check and load these files; debug builds would panic in it.
+const MESH_REGRESSIONS_RELEASE_ONLY: &[(&str, &str)] = &[(
+    // A sphere with a few vertices moved to about 1e8 m.
+    "crash-303929fe: coordinates near 1e8 m",
+    concat!(
+        "Z2xURgIAAAAICAAAlAMAAEpTT057ImFjY2Vzc29ycyI6W3siYnVmZmVyVmlldyI6MCwiY29tcG9uZW50VHlwZSI6",
+        "NTEyNiwiY291bnQiOjI4LCJtYXgiOlswLjQzMzAxMjcyMzkyMjcyOTUsMC41LDAuMzc1MDAwMDI5ODAyMzIyNF0s",
+        "Im1pbiI6Wy0wLjQzMzAxMjcyMzkyMjcyOTUsLTAuNSwtMC4zNzUwMDAwMjk4MDIzMjI0XSwidHlwZSI6IlZFQzMi",
+        "fSx7ImJ1ZmZlclZpZXciOjEsImNvbXBvbmVudFR5cGUiOjUxMjYsImNvdW50IjoyOCwidHlwZSI6IlZFQzMifSx7",
+        "ImJ1ZmZlclZpZXciOjIsImNvbXBvbmVudFR5cGUiOjUxMjYsImNvdW50IjoyOCwidHlwZSI6IlZFQzIifSx7ImJ1",
+        "ZmZlclZpZXciOjMsImNvbXBvbmVudFR5cGUiOjUxMjMsImNvdW50IjoxMDgsInR5cGUiOiJTQ0FMQVIifV0sImFz",
+        "c2V0Ijp7ImdlbmVyYXRvciI6InBhaW50YmFrZSAwLjEuMCIsInZlcnNpb24iOiIyLjAifSwiYnVmZmVyVmlld3Mi",
+        "Olt7ImJ1ZmZlciI6MCwiYnl0ZUxlbmd0aCI6MzM2LCJieXRlT2Zmc2V0IjowLCJ0YXJnZXQiOjM0OTYyfSx7ImJ1",
+        "ZmZlciI6MCwiYnl0ZUxlbmd0aCI6MzM2LCJieXRlT2Zmc2V0IjozMzYsInRhcmdldCI6MzQ5NjJ9LHsiYnVmZmVy",
+        "IjowLCJieXRlTGVuZ3RoIjoyMjQsImJ5dGVPZmZzZXQiOjY3MiwidGFyZ2V0IjozNDk2Mn0seyJidWZmZXIiOjAs",
+        "ImJ5dGVMZW5ndGgiOjIxNiwiYnl0ZU9mZnNldCI6ODk2LCJ0YXJnZXQiOjM0OTYzfV0sImJ1ZmZlcnMiOlt7ImJ5",
+        "dGVMZW5ndGgiOjExMTJ9XSwibWVzaGVzIjpbeyJuYW1lIjoic3BoZXJlIiwicHJpbWl0aXZlcyI6W3siYXR0cmli",
+        "dXRlcyI6eyJOT1JNQUwiOjEsIlBPU0lUSU9OIjowLCJURVhDT09SRF8wIjoyfSwiaW5kaWNlcyI6MywibW9kZSI6",
+        "NH1dfV0sIm5vZGVzIjpbeyJtZXNoIjowLCJuYW1lIjoic3BoZXJlIn1dLCJzY2VuZSI6MCwic2NlbmVzIjpbeyJu",
+        "b2RlcyI6WzBdfV19WAQAAEJJTgAAAAAAAAAAPwAAAIAAAAAAAAAAPwAAAIAAAACAAAAAPwAAAIAAAACAAAAAPwAA",
+        "AAAAAACAAAAAPwAAAAAAAAAAAAAAPwAAAAAAAAAAAAAAPwAAAIDYs90+//9/PgAAAIDXs12TAAAAAAAAAL7as12+",
+        "//9/PgAAwL7Ys92+//9/PjSWIjPVs12+//9/PgEAwD7Vs10+//9/PgEAwD7Ys90+//9/PjSWorPXs90+AQCAvgAA",
+        "AIDWs10+AQCAvgAAQEEmS12+AQCAvgAAwL7Xs92+AQCAvjSWIjPUs12+AQCAvgAAwD7Us11HAQCAvgAAwD7Xs90+",
+        "AQCAvjSWorMuvTuzAAAAvwAAAAAtvbuyAAAAvzSWIjMvvbsyAAAAvzSWIjMuvTszAAAAv+2tiacsvbsyAAAAvzSW",
+        "IrMsvbuyAAAAvzSWIrMuvTuzAADNzEw9zcxMPs3MTD00M7M+zcxMPQAAAD/NzEw9Z2YmP83MTD3MzEw/zcxMPTMz",
+        "cz/NzEw9zcxMPTQzsz7NzEw+NDOzPjQzsz40M7M+AAAAPzQzsz5nZiY/NDOzPszMTD80M7M+MzNzPzQzsz7NzEw9",
+        "Z2YmP83MTD5nZiY/NDOzPmdmJj8AAAA/Z2YmP2dmJj9nZswmP8xMP2dmJj8zM3M/Z2YmP83MTD0zM3M/zcxMPjMz",
+        "cz80M7M+MzNzPwAAAD8zM3M/Z2YmPzMzcz/MzEw/MzNzPzMzcz8zM3M/AAAHAAgAAAAIAAEAAQAIAAkAAQAJAAIA",
+        "QD/Xs10/AQAAvzSWIrQuvbuzAACAvwAAAAAtvTuzAACAvzSWojMvvTszAACAvzSWojMuvbszAACAv+2tCagsvTsz",
+        "AACAvzSWorMsvTuzAACAvzSWorMuvbuzAACAv+2tiSjNzEw9zcxMPc3MTD7NzEw9NDOzPs3MTD0AAAA/zcxMPWdm",
+        "Jj/NzEw9zMxMP83MTD0zM3M/zcxMPc3MTD00M7M+zcxMPjQzsz40M7M+NDOzPgAAAD80M7M+Z2YmPzQzsz7MzEw/",
+        "NDOzPjMzcz80M7M+zcxMPWdmJj/NzEw+Z2YmPzQzsz5nZiY/AAAAP2dmJj9nZiY/Z2bMJj/MTD9nZiY/MzNzP2dm",
+        "Jj/NzEw9MzNzP83MTD4zM3M/NDOzPjMzcz8AAAA/MzNzP2dmJj8zM3M/zMxMPzMzcz8zM3M/MzNzPwAABwAIAAAA",
+        "CAABAAEACAAJAAEACQACAAIACQAKAAIACgADAAMACgALAAMACwAEAAQACwAMAAQADAAFAAUADAANAAUADQAGAAcA",
+        "DgAPAAcADwAIAAgADwAQAAgAEAAJAAkAEAARAAkAEQAKAAoAEQASAAoAEgALAAsAEgATAAsAEwAMAAwAEwAUAAwA",
+        "FAANAA4AFQAWAA4AFgAPAA8AFgAXAA8AFwAQABAAFwAYABAAGAARABEAGAAZABEAGQASABIAGQAaABIAGgATABMA",
+        "GgAbABMAGwAUAA==",
+    ),
+)];
+
 #[test]
 fn fuzz_regressions_pass_the_fuzz_checks() {
     use base64::Engine;
@@ -1908,6 +1952,14 @@ fn fuzz_regressions_pass_the_fuzz_checks() {
         println!("mesh_loader regression: {name}");
         fuzz_checks::mesh(&decode(name, input));
     }
+    for (name, input) in MESH_REGRESSIONS_RELEASE_ONLY {
+        if cfg!(debug_assertions) {
+            println!("mesh_loader regression: {name}: skipped, see MESH_REGRESSIONS_RELEASE_ONLY");
+        } else {
+            println!("mesh_loader regression: {name} (release only)");
+            fuzz_checks::mesh(&decode(name, input));
+        }
+    }
     // The checks themselves on inputs that reach every branch: a valid scene (parse,
     // round trip, validation), a valid mesh with UVs (load, BVH, export, raster).
     let scene = plane_scene("stability_fuzz_checks_scene");
@@ -1916,6 +1968,6 @@ fn fuzz_regressions_pass_the_fuzz_checks() {
     println!(
         "fuzz regressions: {} scene and {} mesh inputs replayed",
         SCENE_REGRESSIONS.len(),
-        MESH_REGRESSIONS.len()
+        MESH_REGRESSIONS.len() + MESH_REGRESSIONS_RELEASE_ONLY.len()
     );
 }
