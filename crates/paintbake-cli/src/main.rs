@@ -106,19 +106,34 @@ enum Command {
     /// regions, the count of covering paintings per texel, and views that would cover the
     /// rest.
     Coverage(workflow::CoverageArgs),
-    /// Time bakes at several atlas resolutions against the raw cost of their rays.
+    /// Chart bake time against accuracy over a grid of settings.
     ///
     /// Without SCENE the demo scene is written to a temporary folder and its atlases are
-    /// also compared with the procedural truth (PSNR, coverage).
+    /// also compared with the procedural truth (PSNR, coverage). By default the grid
+    /// varies one setting at a time from the defaults at every resolution; `--full` runs
+    /// every combination. Each resolution is also timed against its baseline, one
+    /// occlusion ray per texel per painting through bare obvhs, in the same run.
     Bench {
         scene: Option<PathBuf>,
         /// Atlas resolutions to bake at.
-        #[arg(long, value_delimiter = ',', default_values_t = [1024u32, 2048])]
+        #[arg(long, value_delimiter = ',', default_values_t = [512u32, 1024, 2048])]
         resolutions: Vec<u32>,
-        /// BVH build presets to run each resolution with (fastest_build, very_fast_build,
-        /// fast_build, medium_build, slow_build).
-        #[arg(long, value_delimiter = ',', default_values = ["medium_build"], value_parser = parse_preset)]
+        /// Samples per texel to try (1 or 4).
+        #[arg(long, value_delimiter = ',', default_values_t = [1u32, 4])]
+        samples: Vec<u32>,
+        /// Painting filters to try (nearest, bilinear, footprint).
+        #[arg(long, value_delimiter = ',', default_values = ["nearest", "bilinear", "footprint"], value_parser = parse_filter)]
+        filters: Vec<paintbake::sampling::PaintingFilter>,
+        /// Visibility methods to try (ray_cast, depth_prepass).
+        #[arg(long, value_delimiter = ',', default_values = ["ray_cast", "depth_prepass"], value_parser = parse_visibility)]
+        visibility: Vec<paintbake::visibility::VisibilityMethod>,
+        /// BVH build presets to try (fastest_build, very_fast_build, fast_build,
+        /// medium_build, slow_build).
+        #[arg(long, value_delimiter = ',', default_values = ["medium_build", "fastest_build"], value_parser = parse_preset)]
         bvh: Vec<paintbake::visibility::BvhPreset>,
+        /// Every combination instead of one setting at a time.
+        #[arg(long)]
+        full: bool,
         /// Also write the figures as JSON here.
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
@@ -287,10 +302,17 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench {
             scene,
             resolutions,
+            samples,
+            filters,
+            visibility,
             bvh,
+            full,
             json,
             csv,
         } => {
+            if let Some(bad) = samples.iter().find(|s| !matches!(s, 1 | 4)) {
+                anyhow::bail!("--samples: {bad} is not 1 or 4");
+            }
             let work = std::env::temp_dir().join(format!("paintbake-bench-{}", std::process::id()));
             let (scene, demo) = match scene {
                 Some(scene) => (scene, false),
@@ -299,15 +321,28 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     (write_demo(&work, &DemoOptions::default())?, true)
                 }
             };
-            eprintln!(
-                "benchmarking {} at {:?} on {} threads",
-                scene.display(),
+            let grid = paintbake::bench::Grid {
                 resolutions,
+                samples_per_texel: samples,
+                filters,
+                visibility,
+                presets: bvh,
+                sweep: !full,
+            };
+            eprintln!(
+                "benchmarking {}: {} runs on {} threads",
+                scene.display(),
+                grid.variants().len(),
                 rayon_threads()
             );
-            let runs =
-                paintbake::bench::run(&scene, &resolutions, &bvh, demo, &work, &peak_memory)?;
-            print!("{}", paintbake::bench::table(&runs));
+            print!("{}", paintbake::bench::table_header());
+            let (runs, atlas_seconds) =
+                paintbake::bench::run(&scene, &grid, demo, &work, &peak_memory, &|run| {
+                    print!("{}", paintbake::bench::table_row(run));
+                    use std::io::Write;
+                    let _ = std::io::stdout().flush();
+                })?;
+            println!("atlas generated once, in {atlas_seconds:.2} s, and reused by every run");
             if let Some(path) = json {
                 paintbake::io::write_atomic(&path, &serde_json::to_vec_pretty(&runs)?)?;
             }
@@ -345,6 +380,21 @@ fn parse_preset(text: &str) -> Result<paintbake::visibility::BvhPreset, String> 
     .into_iter()
     .find(|p| paintbake::bench::preset_name(*p) == text)
     .ok_or_else(|| format!("unknown BVH preset '{text}'"))
+}
+
+fn parse_filter(text: &str) -> Result<paintbake::sampling::PaintingFilter, String> {
+    paintbake::sampling::PaintingFilter::ALL
+        .into_iter()
+        .find(|f| f.name() == text)
+        .ok_or_else(|| format!("unknown painting filter '{text}'"))
+}
+
+fn parse_visibility(text: &str) -> Result<paintbake::visibility::VisibilityMethod, String> {
+    use paintbake::visibility::VisibilityMethod as V;
+    [V::RayCast, V::DepthPrepass]
+        .into_iter()
+        .find(|v| paintbake::bench::visibility_name(*v) == text)
+        .ok_or_else(|| format!("unknown visibility method '{text}'"))
 }
 
 fn rayon_threads() -> usize {

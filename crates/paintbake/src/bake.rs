@@ -17,13 +17,13 @@ use std::time::Instant;
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
-use crate::atlas::TexelGeometry;
-use crate::atlas::dilate::dilate;
-use crate::imaging::LinearImage;
+use crate::atlas::dilate::DilationPlan;
+use crate::atlas::{Texel, TexelGeometry};
 use crate::mesh::WorldGeometry;
 use crate::painting::{PaintingImages, interpolate};
+use crate::sampling::{GridTaps, ImageSampler, PaintingFilter};
 use crate::scene::PaintingKind;
-use crate::visibility::{BvhPreset, SceneBvh, Sight, View, sights};
+use crate::visibility::{BvhPreset, SceneBvh, Sight, View, ViewVisibility, VisibilityMethod};
 
 /// Options of the bake, with documented defaults.
 #[derive(Clone, Debug, PartialEq)]
@@ -41,6 +41,19 @@ pub struct BakeOptions {
     /// Scene units of height for a bump value of 1 (default 0.01, from
     /// `shading.bump_depth`).
     pub bump_depth: f32,
+    /// How occlusion is tested (default [`VisibilityMethod::DepthPrepass`]: as accurate as
+    /// per-texel rays on ≥ 99.9% of texels, several times faster).
+    pub visibility: VisibilityMethod,
+    /// How painting pixels are filtered into texels (default
+    /// [`PaintingFilter::Bilinear`]).
+    pub filter: PaintingFilter,
+    /// Sub-samples per texel edge: 1 (default, the texel centre) or 2 (a 2×2 grid, four
+    /// samples per texel, each with its own visibility), clamped to 1..=4.
+    pub samples_per_edge: u32,
+    /// Texels per tile (default 262,144): the atlas is baked tile by tile, every painting
+    /// over one tile before the next, so per-painting scratch memory is a tile's, not an
+    /// atlas's, whatever the number of paintings.
+    pub tile_texels: usize,
 }
 
 impl Default for BakeOptions {
@@ -51,6 +64,10 @@ impl Default for BakeOptions {
             shininess: 32.0,
             min_weight: 1e-4,
             bump_depth: 0.01,
+            visibility: VisibilityMethod::DepthPrepass,
+            filter: PaintingFilter::Bilinear,
+            samples_per_edge: 1,
+            tile_texels: 1 << 18,
         }
     }
 }
@@ -62,6 +79,23 @@ impl BakeOptions {
             bvh: BvhPreset::FastestBuild,
             ..Default::default()
         }
+    }
+
+    /// The slow reference the defaults are measured against: a ray per texel and per
+    /// pixel, four samples per texel, footprint filtering.
+    pub fn reference() -> Self {
+        BakeOptions {
+            visibility: VisibilityMethod::RayCast,
+            filter: PaintingFilter::Footprint,
+            samples_per_edge: 2,
+            ..Default::default()
+        }
+    }
+
+    /// Samples per texel: the square of [`BakeOptions::samples_per_edge`].
+    pub fn samples_per_texel(&self) -> u32 {
+        let edge = self.samples_per_edge.clamp(1, 4);
+        edge * edge
     }
 }
 
@@ -168,21 +202,115 @@ impl Baked {
     }
 }
 
-/// Samples one of a painting's images for a texel. The tap mask belongs to the view's
-/// pixel grid; images of another size (smaller shade images, masks) are filtered normally.
-fn sample_for(image: &LinearImage, sight: &Sight, grid: (u32, u32)) -> Vec4 {
-    if (image.width, image.height) == grid {
-        image.sample_bilinear_taps(sight.uv, sight.taps)
-    } else {
-        image.sample_bilinear(sight.uv)
+/// A painting prepared for the tile loop: its visibility tables and first-hit buffer,
+/// and a filtered reader per image.
+struct Prepared<'a> {
+    input: &'a PaintingInput<'a>,
+    /// The view's pixel grid (its largest image).
+    grid: (u32, u32),
+    visibility: ViewVisibility,
+    shades: Vec<(f32, ImageSampler<'a>)>,
+    mask: Option<ImageSampler<'a>>,
+    shininess: Option<ImageSampler<'a>>,
+    bump: Option<ImageSampler<'a>>,
+    /// Texels given weight, and seconds spent, summed over tiles.
+    texels: usize,
+    seconds: f64,
+}
+
+impl<'a> Prepared<'a> {
+    fn new(
+        input: &'a PaintingInput<'a>,
+        geometry: &WorldGeometry,
+        bvh: &SceneBvh,
+        options: &BakeOptions,
+    ) -> Self {
+        let start = Instant::now();
+        let grid = (input.view.width, input.view.height);
+        let reader =
+            |image: &'a crate::imaging::LinearImage| ImageSampler::new(image, grid, options.filter);
+        let images = input.images;
+        Prepared {
+            input,
+            grid,
+            visibility: ViewVisibility::new(bvh, geometry, &input.view, options.visibility),
+            shades: images.shades.iter().map(|(d, i)| (*d, reader(i))).collect(),
+            mask: images.mask.as_ref().map(reader),
+            shininess: images.shininess.as_ref().map(reader),
+            bump: images.bump.as_ref().map(reader),
+            texels: 0,
+            seconds: start.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// The painting's mask for a texel: the user's image, or 1 - α/α_m (paper 4.4.2).
+    fn mask_weight(&self, sight: &Sight, taps: &GridTaps, footprint: f32, max_angle: f32) -> f32 {
+        match &self.mask {
+            Some(mask) => mask.sample_with(sight, taps, footprint).x,
+            None => (1.0 - sight.angle / max_angle).max(0.0),
+        }
     }
 }
 
-/// The painting's mask for a texel: the user's image, or 1 - α/α_m (paper 4.4.2).
-fn mask_weight(images: &PaintingImages, sight: &Sight, grid: (u32, u32), max_angle: f32) -> f32 {
-    match &images.mask {
-        Some(mask) => sample_for(mask, sight, grid).x,
-        None => (1.0 - sight.angle / max_angle).max(0.0),
+/// Per triangle, the world size of one atlas texel on it (for the footprint filter), and
+/// the world offsets of a step of one texel along the atlas's u and v (for sub-samples).
+struct TexelFrames {
+    size: Vec<f32>,
+    du: Vec<Vec3>,
+    dv: Vec<Vec3>,
+}
+
+impl TexelFrames {
+    fn new(geometry: &WorldGeometry, resolution: u32) -> Self {
+        let texel = 1.0 / resolution.max(1) as f32;
+        let n = geometry.triangles.len();
+        let (mut size, mut du, mut dv) = (vec![0.0; n], vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
+        if geometry.uvs.len() != geometry.positions.len() {
+            return TexelFrames { size, du, dv };
+        }
+        for (t, tri) in geometry.triangles.iter().enumerate() {
+            let [p0, p1, p2] = tri.map(|i| geometry.positions[i as usize]);
+            let [a, b, c] = tri.map(|i| geometry.uvs[i as usize]);
+            let (e1, e2) = (b - a, c - a);
+            let det = e1.perp_dot(e2);
+            if det.abs() <= f32::MIN_POSITIVE {
+                continue;
+            }
+            // dP/du and dP/dv from the two edges: [P1-P0 P2-P0] = J [e1 e2].
+            let (q1, q2) = (p1 - p0, p2 - p0);
+            let dpdu = (q1 * e2.y - q2 * e1.y) / det;
+            let dpdv = (q2 * e1.x - q1 * e2.x) / det;
+            du[t] = dpdu * texel;
+            dv[t] = dpdv * texel;
+            let world_area = q1.cross(q2).length();
+            size[t] = (world_area / det.abs()).sqrt() * texel;
+        }
+        TexelFrames { size, du, dv }
+    }
+
+    /// The sample points of `texels` for `edge`² samples per texel, sample-major within
+    /// each texel: the centre for one sample, a regular grid inside the texel otherwise.
+    fn samples(&self, texels: &[Texel], edge: u32) -> Vec<Texel> {
+        if edge <= 1 {
+            return texels.to_vec();
+        }
+        let mut out = Vec::with_capacity(texels.len() * (edge * edge) as usize);
+        for t in texels {
+            let (du, dv) = (self.du[t.triangle as usize], self.dv[t.triangle as usize]);
+            for j in 0..edge {
+                for i in 0..edge {
+                    let (fu, fv) = (
+                        (i as f32 + 0.5) / edge as f32 - 0.5,
+                        (j as f32 + 0.5) / edge as f32 - 0.5,
+                    );
+                    out.push(Texel {
+                        position: t.position + du * fu + dv * fv,
+                        ..*t
+                    });
+                }
+            }
+        }
+        out
     }
 }
 
@@ -192,43 +320,54 @@ fn mask_weight(images: &PaintingImages, sight: &Sight, grid: (u32, u32), max_ang
 pub(crate) fn filled_atlas(
     texels: &TexelGeometry,
     fallback: Vec4,
-    value: impl Fn(usize) -> Option<Vec4>,
+    value: impl Fn(usize) -> Option<Vec4> + Sync,
+) -> Vec<Vec4> {
+    filled_atlas_planned(texels, fallback, value, &PlanCache::default())
+}
+
+/// Dilation plans of one bake, by the coverage pattern they fill from: the shade levels,
+/// view paintings and scalar atlases of a bake mostly share one pattern, and planning a
+/// dilation costs more than applying it.
+#[derive(Default)]
+pub(crate) struct PlanCache {
+    plans: std::sync::Mutex<Vec<(Vec<bool>, std::sync::Arc<DilationPlan>)>>,
+}
+
+impl PlanCache {
+    fn plan(&self, filled: &[bool], resolution: usize) -> std::sync::Arc<DilationPlan> {
+        let mut plans = self.plans.lock().expect("plan cache poisoned");
+        if let Some((_, plan)) = plans.iter().find(|(pattern, _)| pattern == filled) {
+            return plan.clone();
+        }
+        let plan = std::sync::Arc::new(DilationPlan::new(filled, resolution, resolution, None));
+        plans.push((filled.to_vec(), plan.clone()));
+        plan
+    }
+}
+
+/// [`filled_atlas`] with dilation plans shared through `cache`.
+pub(crate) fn filled_atlas_planned(
+    texels: &TexelGeometry,
+    fallback: Vec4,
+    value: impl Fn(usize) -> Option<Vec4> + Sync,
+    cache: &PlanCache,
 ) -> Vec<Vec4> {
     let resolution = texels.resolution as usize;
+    let values: Vec<Option<Vec4>> = (0..texels.texels.len())
+        .into_par_iter()
+        .map(&value)
+        .collect();
     let mut atlas = vec![fallback; resolution * resolution];
     let mut filled = vec![false; resolution * resolution];
-    for (i, t) in texels.texels.iter().enumerate() {
-        if let Some(v) = value(i) {
+    for (t, v) in texels.texels.iter().zip(values) {
+        if let Some(v) = v {
             let at = t.y as usize * resolution + t.x as usize;
             atlas[at] = v;
             filled[at] = true;
         }
     }
-    dilate(&mut atlas, &mut filled, resolution, resolution, None);
+    cache.plan(&filled, resolution).apply(&mut atlas);
     atlas
-}
-
-/// Adds one painting's weighted samples of a scalar image to `sums` (Σ m × value, Σ m per
-/// texel); `value` returns `None` where the painting says nothing.
-fn accumulate_scalar(
-    sums: &mut [glam::Vec2],
-    seen: &[Option<Sight>],
-    painting: &PaintingInput,
-    max_angle: f32,
-    value: impl Fn(&Sight) -> Option<f32> + Sync,
-) {
-    let grid = (painting.view.width, painting.view.height);
-    sums.par_iter_mut()
-        .zip(seen.par_iter())
-        .for_each(|(sum, sight)| {
-            let Some(sight) = sight else { return };
-            let mask = mask_weight(painting.images, sight, grid, max_angle);
-            if mask > 0.0
-                && let Some(v) = value(sight)
-            {
-                *sum += glam::Vec2::new(mask * v, mask);
-            }
-        });
 }
 
 /// The normalised atlas of scalar sums, filled outwards from covered texels; `fallback`
@@ -238,84 +377,218 @@ fn scalar_atlas(
     sums: &[glam::Vec2],
     fallback: f32,
     min_weight: f32,
+    plans: &PlanCache,
 ) -> Vec<f32> {
-    let atlas = filled_atlas(texels, Vec4::splat(fallback), |i| {
-        let sum = sums[i];
-        (sum.y > min_weight).then(|| Vec4::splat(sum.x / sum.y))
-    });
+    let atlas = filled_atlas_planned(
+        texels,
+        Vec4::splat(fallback),
+        |i| {
+            let sum = sums[i];
+            (sum.y > min_weight).then(|| Vec4::splat(sum.x / sum.y))
+        },
+        plans,
+    );
     atlas.iter().map(|v| v.x).collect()
 }
 
-/// Resamples one view-dependent painting into its mask atlas and one colour atlas per
-/// shade value it has; returns them and the number of texels it covers.
-fn bake_view(
-    geometry: &WorldGeometry,
-    texels: &TexelGeometry,
-    bvh: &SceneBvh,
-    painting: &PaintingInput,
-    options: &BakeOptions,
-) -> (ViewAtlas, usize) {
-    let images = painting.images;
-    let grid = (painting.view.width, painting.view.height);
-    let max_angle = options.max_angle_deg.to_radians();
-    let seen = sights(bvh, geometry, texels, &painting.view);
-    // Per texel: the mask weight and each shade image's premultiplied sample.
-    let samples: Vec<Option<(f32, Vec<Vec4>)>> = seen
-        .par_iter()
-        .map(|sight| {
-            let sight = sight.as_ref()?;
-            let mask = mask_weight(images, sight, grid, max_angle);
-            if mask <= 0.0 {
-                return None;
+/// Resamples one view-dependent painting over one tile: per texel the mask weight
+/// (visibility × mask × the largest alpha of its shade images, averaged over sub-samples)
+/// and each shade image's premultiplied value; returns the texels it covers.
+fn view_tile(
+    painting: &mut Prepared,
+    tile: &TileContext,
+    mask_out: &mut [f32],
+    values_out: &mut [Vec4],
+) -> usize {
+    let per = tile.per_texel;
+    let shade_count = painting.shades.len();
+    let painting = &*painting;
+    let count = mask_out
+        .par_iter_mut()
+        .zip(values_out.par_chunks_mut(shade_count))
+        .zip(tile.texels.par_iter())
+        .enumerate()
+        .map(|(k, ((mask_sum, values), texel))| {
+            let footprint_world = tile.frames.size[texel.triangle as usize] / tile.edge as f32;
+            for sample in &tile.samples[k * per..(k + 1) * per] {
+                let Some(sight) = painting.visibility.sight(tile.bvh, tile.geometry, sample) else {
+                    continue;
+                };
+                let sight = &sight;
+                let footprint = footprint_world / sight.pixel.max(f32::MIN_POSITIVE);
+                let taps = GridTaps::new(sight, painting.grid);
+                let mask = painting.mask_weight(sight, &taps, footprint, tile.max_angle);
+                if mask <= 0.0 {
+                    continue;
+                }
+                let mut alpha = 0f32;
+                for (value, (_, image)) in values.iter_mut().zip(&painting.shades) {
+                    let v = image.sample_with(sight, &taps, footprint);
+                    alpha = alpha.max(v.w);
+                    *value += v / per as f32;
+                }
+                *mask_sum += mask * alpha / per as f32;
             }
-            let values: Vec<Vec4> = images
-                .shades
-                .iter()
-                .map(|(_, image)| sample_for(image, sight, grid))
-                .collect();
-            let alpha = values.iter().map(|v| v.w).fold(0.0, f32::max);
-            (mask * alpha > options.min_weight).then_some((mask * alpha, values))
+            (*mask_sum > tile.min_weight) as usize
         })
-        .collect();
-    let count = samples.iter().filter(|s| s.is_some()).count();
-    let mask = filled_atlas(texels, Vec4::ZERO, |i| {
-        Some(Vec4::splat(samples[i].as_ref().map_or(0.0, |(w, _)| *w)))
-    })
+        .sum();
+    // Below the weight threshold a texel says nothing, as with the base coat.
+    for (mask, values) in mask_out.iter_mut().zip(values_out.chunks_mut(shade_count)) {
+        if *mask <= tile.min_weight {
+            *mask = 0.0;
+            values.iter_mut().for_each(|v| *v = Vec4::ZERO);
+        }
+    }
+    count
+}
+
+/// The atlases of a view painting from its summed mask and values.
+fn view_atlas(
+    painting: &Prepared,
+    texels: &TexelGeometry,
+    mask_sums: &[f32],
+    values: &[Vec4],
+    plans: &PlanCache,
+) -> ViewAtlas {
+    let shades = painting.shades.len();
+    let mask = filled_atlas_planned(
+        texels,
+        Vec4::ZERO,
+        |i| Some(Vec4::splat(mask_sums[i])),
+        plans,
+    )
     .iter()
     .map(|v| v.x)
     .collect();
-    let levels = images
+    let levels = painting
         .shades
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(level, (shade, _))| ShadeAtlas {
             shade: *shade,
-            texels: filled_atlas(texels, Vec3::splat(0.5).extend(1.0), |i| {
-                let (_, values) = samples[i].as_ref()?;
-                let v = values[level];
-                (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0))
-            }),
+            texels: filled_atlas_planned(
+                texels,
+                Vec3::splat(0.5).extend(1.0),
+                |i| {
+                    let v = values[i * shades + level];
+                    (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0))
+                },
+                plans,
+            ),
             mips: Vec::new(),
         })
         .collect();
+    let input = painting.input;
     // Scenes always give cutoff and falloff (validated); callers building inputs by hand
     // get SPEC's example values.
-    let effect = painting.view_effect.unwrap_or(ViewEffect {
-        eye: painting.view.camera.eye,
-        at: painting.view.camera.at,
+    let effect = input.view_effect.unwrap_or(ViewEffect {
+        eye: input.view.camera.eye,
+        at: input.view.camera.at,
         cutoff: 0.9,
         falloff: 4.0,
     });
-    (
-        ViewAtlas {
-            name: painting.name.to_string(),
-            effect,
-            mask,
-            levels,
-            mask_mips: Vec::new(),
-        },
-        count,
-    )
+    ViewAtlas {
+        name: input.name.to_string(),
+        effect,
+        mask,
+        levels,
+        mask_mips: Vec::new(),
+    }
+}
+
+/// What every painting's pass over one tile shares.
+struct TileContext<'a> {
+    geometry: &'a WorldGeometry,
+    bvh: &'a SceneBvh,
+    frames: &'a TexelFrames,
+    /// The tile's texels and their sample points (`per_texel` per texel, in order).
+    texels: &'a [Texel],
+    samples: Vec<Texel>,
+    edge: u32,
+    per_texel: usize,
+    levels: &'a [f32],
+    max_angle: f32,
+    min_weight: f32,
+    default_shininess: f32,
+}
+
+/// Accumulates one base painting over one tile: Σ m × premultiplied t(d) per shade level,
+/// Σ m, and Σ m × value, Σ m of shininess and height (`shininess` and `height` are
+/// tile-long; they are only written when the bake has a shininess atlas, or this painting
+/// a bump image). Returns the texels it gives weight to.
+fn base_tile(
+    painting: &Prepared,
+    tile: &TileContext,
+    sums: &mut [Vec4],
+    weight: &mut [f32],
+    shininess: (&mut [glam::Vec2], bool),
+    height: &mut [glam::Vec2],
+) -> usize {
+    let per = tile.per_texel;
+    let level_count = tile.levels.len();
+    let inv = 1.0 / per as f32;
+    let (shininess, with_shininess) = shininess;
+    sums.par_chunks_mut(level_count)
+        .zip(weight.par_iter_mut())
+        .zip(shininess.par_iter_mut())
+        .zip(height.par_iter_mut())
+        .zip(tile.texels.par_iter())
+        .enumerate()
+        .map_init(
+            Vec::new,
+            |samples, (k, ((((texel_sums, texel_weight), shininess), height), texel))| {
+                let footprint_world = tile.frames.size[texel.triangle as usize] / tile.edge as f32;
+                let mut painted = false;
+                for sample in &tile.samples[k * per..(k + 1) * per] {
+                    let Some(sight) = painting.visibility.sight(tile.bvh, tile.geometry, sample)
+                    else {
+                        continue;
+                    };
+                    let sight = &sight;
+                    let footprint = footprint_world / sight.pixel.max(f32::MIN_POSITIVE);
+                    let taps = GridTaps::new(sight, painting.grid);
+                    let mask = painting.mask_weight(sight, &taps, footprint, tile.max_angle) * inv;
+                    if mask <= 0.0 {
+                        continue;
+                    }
+                    samples.clear();
+                    samples.extend(
+                        painting
+                            .shades
+                            .iter()
+                            .map(|(d, image)| (*d, image.sample_with(sight, &taps, footprint))),
+                    );
+                    let mut sample_painted = false;
+                    for (sum, &d) in texel_sums.iter_mut().zip(tile.levels) {
+                        let value = interpolate(samples, d) * mask;
+                        sample_painted |= value.w > 0.0;
+                        *sum += value;
+                    }
+                    if !sample_painted {
+                        continue;
+                    }
+                    painted = true;
+                    *texel_weight += mask;
+                    if with_shininess {
+                        // Paintings without a shininess image contribute the default.
+                        let value = painting
+                            .shininess
+                            .as_ref()
+                            .map_or(tile.default_shininess, |s| {
+                                s.sample_with(sight, &taps, footprint).x
+                            });
+                        *shininess += glam::Vec2::new(mask * value, mask);
+                    }
+                    if let Some(bump) = &painting.bump {
+                        // Only paintings with a bump image say anything about height.
+                        let value = bump.sample_with(sight, &taps, footprint).x;
+                        *height += glam::Vec2::new(mask * value, mask);
+                    }
+                }
+                painted as usize
+            },
+        )
+        .sum()
 }
 
 /// Gives `baked` custom mip chains where paintings have hand-painted levels (paper 4.1.3,
@@ -452,86 +725,106 @@ pub fn bake(
     // Per texel, `level_count` entries: Σ m_j × premultiplied t_j(d); alpha is Σ m_j α_j(d).
     let mut sums: Vec<Vec4> = vec![Vec4::ZERO; n * level_count];
     let mut weight = vec![0f32; n];
+    let base = |p: &&PaintingInput| p.kind == PaintingKind::Base;
     let with_shininess = paintings
         .iter()
-        .any(|p| p.kind == PaintingKind::Base && p.images.shininess.is_some());
-    // Per texel: Σ m × exponent/255 and Σ m, only when some painting has shininess.
-    let mut shininess_sums = if with_shininess {
-        vec![glam::Vec2::ZERO; n]
-    } else {
-        Vec::new()
-    };
+        .filter(base)
+        .any(|p| p.images.shininess.is_some());
     let with_bump = paintings
         .iter()
-        .any(|p| p.kind == PaintingKind::Base && p.images.bump.is_some());
-    let mut height_sums = if with_bump {
-        vec![glam::Vec2::ZERO; n]
-    } else {
-        Vec::new()
-    };
-    let default_shininess = options.shininess / 255.0;
-    let max_angle = options.max_angle_deg.to_radians();
+        .filter(base)
+        .any(|p| p.images.bump.is_some());
+    // Per texel: Σ m × value and Σ m, only when some painting has such images.
+    let mut shininess_sums = vec![glam::Vec2::ZERO; if with_shininess { n } else { 0 }];
+    let mut height_sums = vec![glam::Vec2::ZERO; if with_bump { n } else { 0 }];
     let rays_before = bvh.rays_cast();
-    let mut painting_stats = Vec::new();
+    let frames = TexelFrames::new(geometry, texels.resolution);
+    let edge = options.samples_per_edge.clamp(1, 4);
 
-    for painting in paintings.iter().filter(|p| p.kind == PaintingKind::Base) {
-        let start = Instant::now();
-        let seen = sights(bvh, geometry, texels, &painting.view);
-        let images = painting.images;
-        let grid = (painting.view.width, painting.view.height);
-        let count: usize = sums
-            .par_chunks_mut(level_count)
-            .zip(weight.par_iter_mut())
-            .zip(seen.par_iter())
-            .map_init(Vec::new, |samples, ((texel_sums, texel_weight), sight)| {
-                let Some(sight) = sight else { return 0 };
-                let mask = mask_weight(images, sight, grid, max_angle);
-                if mask <= 0.0 {
-                    return 0;
-                }
-                samples.clear();
-                samples.extend(
-                    images
-                        .shades
-                        .iter()
-                        .map(|(d, image)| (*d, sample_for(image, sight, grid))),
-                );
-                let mut painted = false;
-                for (sum, &d) in texel_sums.iter_mut().zip(&levels) {
-                    let value = interpolate(samples, d) * mask;
-                    painted |= value.w > 0.0;
-                    *sum += value;
-                }
-                if painted {
-                    *texel_weight += mask;
-                }
-                painted as usize
-            })
-            .sum();
-        if with_shininess {
-            // Paintings without a shininess image contribute the default exponent.
-            accumulate_scalar(&mut shininess_sums, &seen, painting, max_angle, |sight| {
-                Some(
-                    images
-                        .shininess
-                        .as_ref()
-                        .map_or(default_shininess, |s| sample_for(s, sight, grid).x),
-                )
-            });
-        }
-        if let Some(bump) = &images.bump {
-            // Only paintings with a bump image say anything about height.
-            accumulate_scalar(&mut height_sums, &seen, painting, max_angle, |sight| {
-                Some(sample_for(bump, sight, grid).x)
-            });
-        }
-        painting_stats.push(PaintingStats {
-            name: painting.name.to_string(),
-            texels: count,
-            seconds: start.elapsed().as_secs_f64(),
-        });
-        on_painting(painting.name);
+    let mut prepared: Vec<Prepared> = paintings
+        .iter()
+        .map(|p| Prepared::new(p, geometry, bvh, options))
+        .collect();
+    // The view paintings' sums: mask and premultiplied values per own shade value.
+    let mut view_masks: Vec<Vec<f32>> = Vec::new();
+    let mut view_values: Vec<Vec<Vec4>> = Vec::new();
+    for p in prepared
+        .iter()
+        .filter(|p| p.input.kind == PaintingKind::View)
+    {
+        view_masks.push(vec![0.0; n]);
+        view_values.push(vec![Vec4::ZERO; n * p.shades.len()]);
     }
+    let tile_len = options.tile_texels.max(1);
+    let mut scratch_shininess = vec![glam::Vec2::ZERO; tile_len.min(n)];
+    let mut scratch_height = scratch_shininess.clone();
+    for start in (0..n).step_by(tile_len) {
+        let end = (start + tile_len).min(n);
+        let tile_texels = &texels.texels[start..end];
+        let tile = TileContext {
+            geometry,
+            bvh,
+            frames: &frames,
+            texels: tile_texels,
+            samples: frames.samples(tile_texels, edge),
+            edge,
+            per_texel: (edge * edge) as usize,
+            levels: &levels,
+            max_angle: options.max_angle_deg.to_radians(),
+            min_weight: options.min_weight,
+            default_shininess: options.shininess / 255.0,
+        };
+        let mut view_index = 0;
+        for painting in &mut prepared {
+            let clock = Instant::now();
+            match painting.input.kind {
+                PaintingKind::Base => {
+                    // Sums the bake does not keep go to scratch space, which keeps one
+                    // loop for every combination of images.
+                    let len = end - start;
+                    let shininess = if with_shininess {
+                        &mut shininess_sums[start..end]
+                    } else {
+                        &mut scratch_shininess[..len]
+                    };
+                    let height = if painting.bump.is_some() {
+                        &mut height_sums[start..end]
+                    } else {
+                        &mut scratch_height[..len]
+                    };
+                    painting.texels += base_tile(
+                        painting,
+                        &tile,
+                        &mut sums[start * level_count..end * level_count],
+                        &mut weight[start..end],
+                        (shininess, with_shininess),
+                        height,
+                    );
+                }
+                PaintingKind::View => {
+                    let shades = painting.shades.len();
+                    painting.texels += view_tile(
+                        painting,
+                        &tile,
+                        &mut view_masks[view_index][start..end],
+                        &mut view_values[view_index][start * shades..end * shades],
+                    );
+                    view_index += 1;
+                }
+            }
+            painting.seconds += clock.elapsed().as_secs_f64();
+        }
+    }
+    let mut painting_stats = Vec::new();
+    for p in &prepared {
+        painting_stats.push(PaintingStats {
+            name: p.input.name.to_string(),
+            texels: p.texels,
+            seconds: p.seconds,
+        });
+        on_painting(p.input.name);
+    }
+    let default_shininess = options.shininess / 255.0;
 
     let resolution = texels.resolution;
     let size = (resolution * resolution) as usize;
@@ -555,14 +848,20 @@ pub fn bake(
         atlas_weight[at] = weight[i];
     }
 
+    let plans = PlanCache::default();
     let levels = levels
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(level, &shade)| {
-            let atlas = filled_atlas(texels, Vec3::splat(0.5).extend(1.0), |i| {
-                let sum = sums[i * level_count + level];
-                (sum.w > options.min_weight).then(|| (sum.truncate() / sum.w).extend(1.0))
-            });
+            let atlas = filled_atlas_planned(
+                texels,
+                Vec3::splat(0.5).extend(1.0),
+                |i| {
+                    let sum = sums[i * level_count + level];
+                    (sum.w > options.min_weight).then(|| (sum.truncate() / sum.w).extend(1.0))
+                },
+                &plans,
+            );
             ShadeAtlas {
                 shade,
                 texels: atlas,
@@ -577,25 +876,21 @@ pub fn bake(
             &shininess_sums,
             default_shininess,
             options.min_weight,
+            &plans,
         )
     });
-    let height = with_bump.then(|| scalar_atlas(texels, &height_sums, 0.0, options.min_weight));
+    let height =
+        with_bump.then(|| scalar_atlas(texels, &height_sums, 0.0, options.min_weight, &plans));
     let normals = height
         .as_ref()
         .map(|height| crate::bump::normal_map(geometry, texels, height, options.bump_depth));
 
-    let mut views = Vec::new();
-    for painting in paintings.iter().filter(|p| p.kind == PaintingKind::View) {
-        let start = Instant::now();
-        let (atlas, count) = bake_view(geometry, texels, bvh, painting, options);
-        views.push(atlas);
-        painting_stats.push(PaintingStats {
-            name: painting.name.to_string(),
-            texels: count,
-            seconds: start.elapsed().as_secs_f64(),
-        });
-        on_painting(painting.name);
-    }
+    let views = prepared
+        .iter()
+        .filter(|p| p.input.kind == PaintingKind::View)
+        .zip(view_masks.iter().zip(&view_values))
+        .map(|(p, (mask, values))| view_atlas(p, texels, mask, values, &plans))
+        .collect();
 
     let surface = covered_count + uncovered;
     Baked {

@@ -1,81 +1,228 @@
-//! `paintbake bench`: how long a bake takes, and how much of it is ray casting.
+//! `paintbake bench`: how long a bake takes against how accurate it is, and against the
+//! plainest way to get its visibility.
 //!
-//! For each atlas resolution the demo scene (or a given scene) is baked with every ray
-//! logged; the same rays are then replayed through bare obvhs (no layer filters, no
-//! projection, no sampling), in the same run and on the same machine state, so the
-//! overhead around the ray casts is a ratio that a noisy shared machine cannot fake.
-//! The grid runs every resolution with every requested BVH build preset; each run's peak
-//! memory comes from the caller (`peak_memory`), which resets and reads the process's
-//! high-water mark around it.
+//! The grid bakes the demo scene (or a given scene) with variations of the settings that
+//! trade speed for accuracy: atlas resolution, samples per texel, painting filter,
+//! visibility method and BVH build preset. Each run's atlases are compared with the demo's
+//! procedural truth (PSNR of the lit level, coverage of what the views see). The baseline,
+//! measured in the same run on the same machine state so that a shared machine's noise
+//! cancels, is casting one occlusion ray from every painting's eye to every texel through
+//! bare obvhs (`SceneBvh::rays_to_every_texel`): a bake/baseline ratio below 1 means the
+//! whole bake stage, resampling and blending included, costs less than that visibility
+//! alone would. The atlas is generated once, at the grid's smallest resolution, and reused
+//! by every run (as `paintbake init` caches it for artists), so runs time the bake and not
+//! xatlas. Each run's peak memory comes from the caller (`peak_memory`), which resets and
+//! reads the process's high-water mark around it.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde::Serialize;
 
 use crate::accuracy::{Accuracy, measure};
+use crate::bake::BakeOptions;
 use crate::demo::surface_colour;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::pipeline::{JobOptions, Quiet, Timings, bake_scene, views_of};
+use crate::sampling::PaintingFilter;
 use crate::scene::Scene;
-use crate::visibility::BvhPreset;
+use crate::visibility::{BvhPreset, VisibilityMethod};
+
+/// The settings one run varies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Variant {
+    pub resolution: u32,
+    pub samples_per_texel: u32,
+    pub filter: PaintingFilter,
+    pub visibility: VisibilityMethod,
+    pub bvh: BvhPreset,
+}
+
+impl Variant {
+    /// The defaults at `resolution`.
+    pub fn default_at(resolution: u32) -> Self {
+        let d = BakeOptions::default();
+        Variant {
+            resolution,
+            samples_per_texel: d.samples_per_texel(),
+            filter: d.filter,
+            visibility: d.visibility,
+            bvh: d.bvh,
+        }
+    }
+
+    /// Whether this is the default setting (at any resolution).
+    pub fn is_default(&self) -> bool {
+        *self == Variant::default_at(self.resolution)
+    }
+
+    /// A short label naming what differs from the defaults ("default" when nothing does).
+    pub fn label(&self) -> String {
+        let d = Variant::default_at(self.resolution);
+        let mut parts = Vec::new();
+        if self.samples_per_texel != d.samples_per_texel {
+            parts.push(format!("{} samples", self.samples_per_texel));
+        }
+        if self.filter != d.filter {
+            parts.push(self.filter.name().to_string());
+        }
+        if self.visibility != d.visibility {
+            parts.push(visibility_name(self.visibility).to_string());
+        }
+        if self.bvh != d.bvh {
+            parts.push(preset_name(self.bvh).to_string());
+        }
+        if parts.is_empty() {
+            "default".into()
+        } else {
+            parts.join(" + ")
+        }
+    }
+
+    fn options(&self) -> BakeOptions {
+        BakeOptions {
+            bvh: self.bvh,
+            filter: self.filter,
+            visibility: self.visibility,
+            samples_per_edge: if self.samples_per_texel >= 4 { 2 } else { 1 },
+            ..BakeOptions::default()
+        }
+    }
+}
+
+/// What the grid varies. `sweep` varies one setting at a time from the defaults at every
+/// resolution; otherwise every combination runs.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    pub resolutions: Vec<u32>,
+    pub samples_per_texel: Vec<u32>,
+    pub filters: Vec<PaintingFilter>,
+    pub visibility: Vec<VisibilityMethod>,
+    pub presets: Vec<BvhPreset>,
+    pub sweep: bool,
+}
+
+impl Grid {
+    /// The variants to run, defaults first at each resolution, without repeats.
+    pub fn variants(&self) -> Vec<Variant> {
+        let mut out: Vec<Variant> = Vec::new();
+        let mut push = |v: Variant| {
+            if !out.contains(&v) {
+                out.push(v);
+            }
+        };
+        for &resolution in &self.resolutions {
+            let base = Variant::default_at(resolution);
+            if self.sweep {
+                push(base);
+                for &samples_per_texel in &self.samples_per_texel {
+                    push(Variant {
+                        samples_per_texel,
+                        ..base
+                    });
+                }
+                for &filter in &self.filters {
+                    push(Variant { filter, ..base });
+                }
+                for &visibility in &self.visibility {
+                    push(Variant { visibility, ..base });
+                }
+                for &bvh in &self.presets {
+                    push(Variant { bvh, ..base });
+                }
+            } else {
+                for &samples_per_texel in &self.samples_per_texel {
+                    for &filter in &self.filters {
+                        for &visibility in &self.visibility {
+                            for &bvh in &self.presets {
+                                push(Variant {
+                                    resolution,
+                                    samples_per_texel,
+                                    filter,
+                                    visibility,
+                                    bvh,
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
 
 /// One benchmark run.
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchRun {
-    pub resolution: u32,
-    pub bvh: BvhPreset,
+    pub variant: Variant,
+    pub label: String,
+    pub triangles: usize,
+    /// Texels on the surface (interior and rim) at this resolution.
+    pub surface_texels: usize,
     /// Peak resident memory of the run, bytes, when the caller can measure it.
     pub peak_memory: Option<u64>,
     pub timings: Timings,
+    /// Rays the bake cast (visibility rays and, for ray-cast first-hit buffers, pixels).
     pub rays: u64,
-    /// Seconds to replay the same rays through bare obvhs.
-    pub raw_ray_seconds: f64,
-    /// Bake-stage seconds over raw ray seconds: the cost of everything around the rays.
-    pub bake_over_raw_rays: f64,
+    /// Rays of the baseline: one per texel per painting.
+    pub baseline_rays: u64,
+    /// Seconds of the baseline at this resolution (measured once per resolution).
+    pub baseline_seconds: f64,
+    /// Bake-stage seconds over baseline seconds.
+    pub bake_over_baseline: f64,
     /// Accuracy against the demo's procedural truth (demo scene only).
     pub accuracy: Option<Accuracy>,
 }
 
-/// Bakes `scene` (written by [`crate::demo::write_demo`] when `demo` is true) at each
-/// resolution into `work_dir`, measuring as described in the module doc.
-/// `peak_memory` is called before a run with `true` (reset the high-water mark) and
-/// after it with `false` (read it).
+/// Runs `grid` on `scene_path` (the demo, with its procedural truth, when `demo` is true),
+/// writing scratch files into `work_dir`. `peak_memory` is called before a run with `true`
+/// (reset the high-water mark) and after it with `false` (read it); `on_run` after each run.
 pub fn run(
     scene_path: &Path,
-    resolutions: &[u32],
-    presets: &[BvhPreset],
+    grid: &Grid,
     demo: bool,
     work_dir: &Path,
     peak_memory: &dyn Fn(bool) -> Option<u64>,
-) -> Result<Vec<BenchRun>> {
-    let scene = Scene::load(scene_path)?;
+    on_run: &dyn Fn(&BenchRun),
+) -> Result<(Vec<BenchRun>, f64)> {
+    let variants = grid.variants();
+    let smallest = variants.iter().map(|v| v.resolution).min().unwrap_or(1024);
+    let (cached_scene, atlas_seconds) = cache_atlas(scene_path, smallest, work_dir)?;
+    let scene = Scene::load(&cached_scene)?;
     let views = views_of(&scene)?;
-    let mut runs = Vec::new();
-    for (&resolution, &bvh) in resolutions
-        .iter()
-        .flat_map(|r| presets.iter().map(move |p| (r, p)))
-    {
-        let mut options = JobOptions {
-            resolution: Some(resolution),
-            log_rays: true,
+    let mut runs: Vec<BenchRun> = Vec::new();
+    // Per resolution: the baseline's seconds and rays, and the views' seen texels.
+    let mut baselines: Vec<(u32, f64, u64)> = Vec::new();
+    for variant in variants {
+        let options = JobOptions {
+            resolution: Some(variant.resolution),
+            bake: variant.options(),
             ..Default::default()
         };
-        options.bake.bvh = bvh;
         peak_memory(true);
         let outcome = bake_scene(
-            scene_path,
-            &work_dir.join(format!("bench_{resolution}.glb")),
+            &cached_scene,
+            &work_dir.join(format!("bench_{}.glb", variant.resolution)),
             &options,
             &Quiet,
         )?;
         let peak = peak_memory(false);
-        let rays = outcome.bvh.take_log();
-        let start = Instant::now();
-        let hits = outcome.bvh.replay(&rays);
-        let raw = start.elapsed().as_secs_f64();
-        // Keeps the replay from being optimised away and documents what it computed.
-        std::hint::black_box(hits);
+        let (_, baseline_seconds, baseline_rays) =
+            match baselines.iter().find(|b| b.0 == variant.resolution) {
+                Some(b) => *b,
+                None => {
+                    let start = Instant::now();
+                    let hits = outcome
+                        .bvh
+                        .rays_to_every_texel(&outcome.texels.texels, &views);
+                    let seconds = start.elapsed().as_secs_f64();
+                    std::hint::black_box(hits);
+                    let rays = (outcome.texels.texels.len() * views.len()) as u64;
+                    baselines.push((variant.resolution, seconds, rays));
+                    (variant.resolution, seconds, rays)
+                }
+            };
         let accuracy = demo.then(|| {
             let geometry = outcome.mesh.world();
             measure(
@@ -85,53 +232,105 @@ pub fn run(
                 Some((&outcome.bvh, &geometry, &views)),
             )
         });
-        runs.push(BenchRun {
-            resolution,
-            bvh,
+        let run = BenchRun {
+            variant,
+            label: variant.label(),
+            triangles: outcome.mesh.world().triangles.len(),
+            surface_texels: outcome.texels.texels.len(),
             peak_memory: peak,
-            rays: rays.len() as u64,
-            raw_ray_seconds: raw,
-            bake_over_raw_rays: outcome.report.timings.bake / raw.max(1e-9),
+            rays: outcome.report.bake.rays_cast,
+            baseline_rays,
+            baseline_seconds,
+            bake_over_baseline: outcome.report.timings.bake / baseline_seconds.max(1e-9),
             timings: outcome.report.timings,
             accuracy,
-        });
+        };
+        on_run(&run);
+        runs.push(run);
     }
-    Ok(runs)
+    Ok((runs, atlas_seconds))
+}
+
+/// Generates the scene's atlas once at `resolution` (unless its mesh has usable UVs) and
+/// writes a copy of the scene whose mesh carries those UVs; returns it and the seconds the
+/// atlas took.
+fn cache_atlas(scene_path: &Path, resolution: u32, work_dir: &Path) -> Result<(PathBuf, f64)> {
+    let scene = Scene::load(scene_path)?;
+    let (mut mesh, _) = crate::mesh::gltf_load::load(&scene.mesh_path)?;
+    let start = Instant::now();
+    crate::atlas::prepare(
+        &mut mesh,
+        scene.spec.atlas.uv,
+        resolution,
+        scene.spec.atlas.padding,
+    )?;
+    let seconds = start.elapsed().as_secs_f64();
+    // Beside the scene, so that its relative image paths still resolve.
+    let dir = scene.dir().to_path_buf();
+    let mesh_path = dir.join("bench_mesh_with_uvs.glb");
+    crate::io::write_atomic(&mesh_path, &crate::export::mesh_glb(&mesh)?)?;
+    let mut spec = scene.spec.clone();
+    spec.mesh = "bench_mesh_with_uvs.glb".into();
+    let cached = dir.join("bench_scene.toml");
+    crate::io::write_atomic(&cached, spec.to_toml().as_bytes())?;
+    if !work_dir.exists() {
+        std::fs::create_dir_all(work_dir).map_err(|e| Error::io(work_dir, e))?;
+    }
+    Ok((cached, seconds))
+}
+
+/// The header of [`table`].
+pub fn table_header() -> String {
+    format!(
+        "{:>6}  {:<34}  {:>7}  {:>7}  {:>8}  {:>10}  {:>8}  {:>10}  {:>7}  {:>11}  {:>9}  {:>8}\n",
+        "res",
+        "variant",
+        "bake_s",
+        "total_s",
+        "rays",
+        "baseline_s",
+        "ratio",
+        "texels",
+        "psnr_dB",
+        "coverage_%",
+        "export_s",
+        "peak_MiB"
+    )
+}
+
+/// One line of the plain-text table.
+pub fn table_row(r: &BenchRun) -> String {
+    let t = &r.timings;
+    let (psnr, cov) = accuracy_cells(r, 2, 3).unwrap_or(("-".into(), "-".into()));
+    format!(
+        "{:>6}  {:<34}  {:>7.3}  {:>7.3}  {:>8}  {:>10.3}  {:>8.3}  {:>10}  {:>7}  {:>11}  {:>9.3}  {:>8}\n",
+        r.variant.resolution,
+        r.label,
+        t.bake,
+        t.total,
+        r.rays,
+        r.baseline_seconds,
+        r.bake_over_baseline,
+        r.surface_texels,
+        psnr,
+        cov,
+        t.export,
+        r.peak_memory
+            .map_or("-".to_string(), |b| format!("{:.0}", b as f64 / 1048576.0))
+    )
 }
 
 /// A plain-text table of runs.
 pub fn table(runs: &[BenchRun]) -> String {
-    let mut out = String::from(
-        "resolution  bvh              total_s  atlas_s  images_s  bvh_s  raster_s  bake_s  export_s      rays  raw_rays_s  bake/raw  psnr_lit_dB  coverage_seen  peak_MiB\n",
-    );
+    let mut out = table_header();
     for r in runs {
-        let t = &r.timings;
-        let (psnr, cov) = accuracy_cells(r, 2, 4).unwrap_or(("-".into(), "-".into()));
-        out += &format!(
-            "{:>10}  {:<15}  {:>7.3}  {:>7.3}  {:>8.3}  {:>5.3}  {:>8.3}  {:>6.3}  {:>8.3}  {:>8}  {:>10.3}  {:>8.2}  {:>11}  {:>13}  {:>8}\n",
-            r.resolution,
-            preset_name(r.bvh),
-            t.total,
-            t.atlas,
-            t.images,
-            t.bvh,
-            t.rasterize,
-            t.bake,
-            t.export,
-            r.rays,
-            r.raw_ray_seconds,
-            r.bake_over_raw_rays,
-            psnr,
-            cov,
-            r.peak_memory
-                .map_or("-".to_string(), |b| format!("{:.0}", b as f64 / 1048576.0))
-        );
+        out += &table_row(r);
     }
     out
 }
 
-/// The lit level's PSNR and the coverage of what the views see, formatted with the given
-/// decimals, for runs measured against the demo's truth.
+/// The lit level's PSNR and the coverage of what the views see (in %), formatted with
+/// the given decimals, for runs measured against the demo's truth.
 fn accuracy_cells(
     run: &BenchRun,
     psnr_decimals: usize,
@@ -143,7 +342,7 @@ fn accuracy_cells(
             "{:.psnr_decimals$}",
             a.levels.last().map_or(0.0, |l| l.psnr)
         ),
-        format!("{:.coverage_decimals$}", a.coverage_of_seen),
+        format!("{:.coverage_decimals$}", 100.0 * a.coverage_of_seen),
     ))
 }
 
@@ -158,32 +357,75 @@ pub fn preset_name(preset: BvhPreset) -> &'static str {
     }
 }
 
+/// The visibility method's name as the CLI spells it.
+pub fn visibility_name(method: VisibilityMethod) -> &'static str {
+    match method {
+        VisibilityMethod::RayCast => "ray_cast",
+        VisibilityMethod::DepthPrepass => "depth_prepass",
+    }
+}
+
 /// The runs as CSV, one row per run (for charts and regression tracking).
 pub fn csv(runs: &[BenchRun]) -> String {
     let mut out = String::from(
-        "resolution,bvh,total_s,atlas_s,images_s,bvh_s,rasterize_s,bake_s,export_s,rays,raw_rays_s,bake_over_raw,psnr_lit_db,coverage_seen,peak_memory_bytes\n",
+        "resolution,samples_per_texel,filter,visibility,bvh,label,triangles,surface_texels,total_s,images_s,bvh_s,rasterize_s,bake_s,export_s,rays,baseline_rays,baseline_s,bake_over_baseline,psnr_lit_db,coverage_seen_percent,peak_memory_bytes\n",
     );
     for r in runs {
         let t = &r.timings;
-        let (psnr, coverage) = accuracy_cells(r, 3, 5).unwrap_or_default();
+        let v = &r.variant;
+        let (psnr, coverage) = accuracy_cells(r, 3, 4).unwrap_or_default();
         out += &format!(
-            "{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{:.4},{:.3},{},{},{}\n",
-            r.resolution,
-            preset_name(r.bvh),
+            "{},{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{:.4},{:.4},{},{},{}\n",
+            v.resolution,
+            v.samples_per_texel,
+            v.filter.name(),
+            visibility_name(v.visibility),
+            preset_name(v.bvh),
+            r.label,
+            r.triangles,
+            r.surface_texels,
             t.total,
-            t.atlas,
             t.images,
             t.bvh,
             t.rasterize,
             t.bake,
             t.export,
             r.rays,
-            r.raw_ray_seconds,
-            r.bake_over_raw_rays,
+            r.baseline_rays,
+            r.baseline_seconds,
+            r.bake_over_baseline,
             psnr,
             coverage,
             r.peak_memory.map_or(String::new(), |b| b.to_string())
         );
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sweep_varies_one_setting_at_a_time_without_repeats() {
+        let grid = Grid {
+            resolutions: vec![512, 1024],
+            samples_per_texel: vec![1, 4],
+            filters: PaintingFilter::ALL.to_vec(),
+            visibility: vec![VisibilityMethod::RayCast, VisibilityMethod::DepthPrepass],
+            presets: vec![BvhPreset::MediumBuild, BvhPreset::FastestBuild],
+            sweep: true,
+        };
+        let variants = grid.variants();
+        // Per resolution: default, 4 samples, nearest, footprint, ray casts, fastest build.
+        assert_eq!(variants.len(), 12);
+        assert!(variants[0].is_default() && variants[6].is_default());
+        assert_eq!(variants[1].label(), "4 samples");
+        assert_eq!(variants[5].label(), "fastest_build");
+        let full = Grid {
+            sweep: false,
+            ..grid
+        };
+        assert_eq!(full.variants().len(), 2 * 2 * 3 * 2 * 2);
+    }
 }

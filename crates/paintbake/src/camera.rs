@@ -30,6 +30,8 @@ pub struct Camera {
     right: Vec3,
     true_up: Vec3,
     forward: Vec3,
+    /// [`Camera::half_extent`], computed once: projection is on the bake's hot path.
+    half: Vec2,
 }
 
 /// A point projected into a camera's image.
@@ -55,6 +57,10 @@ impl Camera {
         if !(valid_projection && aspect > 0.0 && aspect.is_finite()) {
             return None;
         }
+        let half_height = match projection {
+            Projection::Perspective { fov_y } => (fov_y * 0.5).tan(),
+            Projection::Orthographic { height } => height * 0.5,
+        };
         Some(Camera {
             eye,
             at,
@@ -64,6 +70,7 @@ impl Camera {
             right,
             true_up,
             forward,
+            half: Vec2::new(half_height * aspect, half_height),
         })
     }
 
@@ -72,14 +79,21 @@ impl Camera {
         self.forward
     }
 
+    /// The unit direction of the image's +x axis.
+    pub fn right(&self) -> Vec3 {
+        self.right
+    }
+
+    /// The unit direction of the image's up axis (orthogonal to `forward`).
+    pub fn true_up(&self) -> Vec3 {
+        self.true_up
+    }
+
     /// Half the image's extent at unit depth (perspective) or in world units
     /// (orthographic), horizontally and vertically.
+    #[inline]
     fn half_extent(&self) -> Vec2 {
-        let half_height = match self.projection {
-            Projection::Perspective { fov_y } => (fov_y * 0.5).tan(),
-            Projection::Orthographic { height } => height * 0.5,
-        };
-        Vec2::new(half_height * self.aspect, half_height)
+        self.half
     }
 
     /// Projects a world point; `None` behind the eye (or on its plane).

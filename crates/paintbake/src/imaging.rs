@@ -59,7 +59,12 @@ pub fn linear_to_srgb(c: f32) -> f32 {
 /// Encodes a linear value as an 8-bit sRGB channel, rounding to nearest.
 #[inline]
 pub fn linear_to_srgb8(c: f32) -> u8 {
-    (linear_to_srgb(c) * 255.0 + 0.5) as u8
+    // The linear values halfway between consecutive 8-bit codes: encoding is a search in
+    // this table instead of a `powf` per channel (export encodes every atlas texel).
+    static THRESHOLDS: std::sync::OnceLock<[f32; 255]> = std::sync::OnceLock::new();
+    let thresholds = THRESHOLDS
+        .get_or_init(|| std::array::from_fn(|k| srgb_to_linear((k as f32 + 0.5) / 255.0)));
+    thresholds.partition_point(|&t| t <= c) as u8
 }
 
 /// A table for decoding 8-bit sRGB, so decoding does not call `powf` per pixel.
@@ -171,7 +176,7 @@ impl LinearImage {
     /// top-left corner; pixel centres at (i + 0.5)/width), with their weights, clamped to
     /// the edge; in the order top-left, top-right, bottom-left, bottom-right.
     #[inline]
-    fn bilinear_taps(&self, uv: Vec2) -> [(u32, u32, f32); 4] {
+    pub fn bilinear_taps(&self, uv: Vec2) -> [(u32, u32, f32); 4] {
         let x = uv.x * self.width as f32 - 0.5;
         let y = uv.y * self.height as f32 - 0.5;
         let (x0f, y0f) = (x.floor(), y.floor());

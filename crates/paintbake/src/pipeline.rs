@@ -36,8 +36,6 @@ pub struct JobOptions {
     /// Folder for every atlas as a KTX2 file with its full mip chain (for engines).
     pub ktx2_dir: Option<PathBuf>,
     pub bake: BakeOptions,
-    /// Keep every ray cast (see [`SceneBvh::take_log`]), for benchmarks.
-    pub log_rays: bool,
 }
 
 /// Seconds spent in each stage.
@@ -178,10 +176,7 @@ pub fn bake_scene(
 
     let geometry = mesh.world();
     let t = Instant::now();
-    let mut bvh = SceneBvh::build(&geometry, options.bake.bvh);
-    if options.log_rays {
-        bvh.enable_ray_log();
-    }
+    let bvh = SceneBvh::build(&geometry, options.bake.bvh);
     timings.bvh = t.elapsed().as_secs_f64();
 
     let t = Instant::now();

@@ -18,55 +18,104 @@ pub fn dilate(
     max_rings: Option<usize>,
 ) -> usize {
     assert_eq!(values.len(), width * height);
-    assert_eq!(filled.len(), width * height);
-    let neighbours = |i: usize| {
-        let (x, y) = ((i % width) as i64, (i / width) as i64);
-        (-1i64..=1)
-            .flat_map(move |dy| (-1i64..=1).map(move |dx| (x + dx, y + dy)))
-            .filter(move |&(nx, ny)| {
-                (nx, ny) != (x, y) && nx >= 0 && ny >= 0 && nx < width as i64 && ny < height as i64
-            })
-            .map(move |(nx, ny)| ny as usize * width + nx as usize)
-    };
-    // The frontier: unfilled texels next to a filled one.
-    let mut frontier: Vec<usize> = (0..values.len())
-        .filter(|&i| !filled[i] && neighbours(i).any(|n| filled[n]))
-        .collect();
-    let mut queued = vec![false; values.len()];
-    for &i in &frontier {
-        queued[i] = true;
+    let plan = DilationPlan::new(filled, width, height, max_rings);
+    plan.apply(values);
+    for &t in &plan.targets {
+        filled[t as usize] = true;
     }
-    let mut total = 0;
-    let mut ring = 0;
-    while !frontier.is_empty() && max_rings.is_none_or(|m| ring < m) {
-        // Compute the whole ring before marking it, so each ring reads only earlier rings.
-        let ring_values: Vec<Vec4> = frontier
-            .iter()
-            .map(|&i| {
-                let (sum, count) = neighbours(i)
-                    .filter(|&n| filled[n])
-                    .fold((Vec4::ZERO, 0.0), |(s, c), n| (s + values[n], c + 1.0));
-                sum / count
-            })
-            .collect();
-        let mut next = Vec::new();
-        for (&i, v) in frontier.iter().zip(ring_values) {
-            values[i] = v;
-            filled[i] = true;
-        }
-        for &i in &frontier {
-            for n in neighbours(i) {
-                if !filled[n] && !queued[n] {
-                    queued[n] = true;
-                    next.push(n);
+    plan.targets.len()
+}
+
+/// The order in which a dilation fills texels and which neighbours each one averages.
+/// It depends only on which texels are filled, so atlases that share a coverage pattern
+/// (the shade levels of one bake) build it once and apply it to each.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DilationPlan {
+    /// Texels to fill, ring by ring.
+    targets: Vec<u32>,
+    /// `sources[ranges[k]..ranges[k + 1]]` are the texels target k averages, all filled
+    /// before it.
+    ranges: Vec<u32>,
+    sources: Vec<u32>,
+}
+
+impl DilationPlan {
+    /// Plans the dilation of `filled` (see [`dilate`]).
+    pub fn new(filled: &[bool], width: usize, height: usize, max_rings: Option<usize>) -> Self {
+        assert_eq!(filled.len(), width * height);
+        let mut filled = filled.to_vec();
+        let neighbours = |i: usize| {
+            let (x, y) = (i % width, i / width);
+            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
+            let (y0, y1) = (y.saturating_sub(1), (y + 1).min(height - 1));
+            (y0..=y1)
+                .flat_map(move |ny| (x0..=x1).map(move |nx| ny * width + nx))
+                .filter(move |&n| n != i)
+        };
+        // The frontier: unfilled texels next to a filled one (found from the filled side,
+        // which is cheaper where most of the atlas is filled or empty).
+        let mut frontier: Vec<usize> = Vec::new();
+        let mut queued = vec![false; filled.len()];
+        for i in 0..filled.len() {
+            if filled[i] {
+                for n in neighbours(i) {
+                    if !filled[n] && !queued[n] {
+                        queued[n] = true;
+                        frontier.push(n);
+                    }
                 }
             }
         }
-        total += frontier.len();
-        frontier = next;
-        ring += 1;
+        let mut plan = DilationPlan {
+            targets: Vec::new(),
+            ranges: vec![0],
+            sources: Vec::new(),
+        };
+        let mut ring = 0;
+        while !frontier.is_empty() && max_rings.is_none_or(|m| ring < m) {
+            // Record the whole ring before marking it, so each ring reads only earlier
+            // rings.
+            for &i in &frontier {
+                plan.targets.push(i as u32);
+                plan.sources
+                    .extend(neighbours(i).filter(|&n| filled[n]).map(|n| n as u32));
+                plan.ranges.push(plan.sources.len() as u32);
+            }
+            for &i in &frontier {
+                filled[i] = true;
+            }
+            let mut next = Vec::new();
+            for &i in &frontier {
+                for n in neighbours(i) {
+                    if !filled[n] && !queued[n] {
+                        queued[n] = true;
+                        next.push(n);
+                    }
+                }
+            }
+            frontier = next;
+            ring += 1;
+        }
+        plan
     }
-    total
+
+    /// Fills the planned texels of `values`: each takes the mean of its sources.
+    pub fn apply(&self, values: &mut [Vec4]) {
+        for (k, &t) in self.targets.iter().enumerate() {
+            let sources = &self.sources[self.ranges[k] as usize..self.ranges[k + 1] as usize];
+            let sum: Vec4 = sources.iter().map(|&n| values[n as usize]).sum();
+            values[t as usize] = sum / sources.len() as f32;
+        }
+    }
+
+    /// How many texels the plan fills.
+    pub fn len(&self) -> usize {
+        self.targets.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.targets.is_empty()
+    }
 }
 
 #[cfg(test)]

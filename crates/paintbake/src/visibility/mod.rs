@@ -31,7 +31,6 @@
 //! painted by every layer that sees it, so partly hidden faces are completed by the layer
 //! behind. See docs/layers.md.
 
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::{Vec2, Vec3, Vec3A};
@@ -41,9 +40,11 @@ use obvhs::rt_triangle::RtTriangle;
 use obvhs::triangle::Triangle;
 use rayon::prelude::*;
 
-use crate::atlas::TexelGeometry;
+use crate::atlas::{Texel, TexelGeometry};
 use crate::camera::Camera;
 use crate::mesh::WorldGeometry;
+
+mod depth;
 
 /// How far short of the target point a visibility ray stops, relative to its length.
 pub const RAY_EPSILON: f32 = 1e-4;
@@ -74,12 +75,23 @@ impl BvhPreset {
     }
 }
 
-/// A ray as cast, for replaying the same rays through bare obvhs in benchmarks.
-#[derive(Clone, Copy, Debug)]
-pub struct LoggedRay {
-    pub origin: Vec3,
-    pub direction: Vec3,
-    pub tmax: f32,
+/// How a painting's texels are tested for occlusion (test 3 of the module doc).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VisibilityMethod {
+    /// The reference: the first-hit buffer by one ray per pixel, and one any-hit ray per
+    /// candidate texel.
+    RayCast,
+    /// The default: the first-hit buffer by rasterisation ([`GBuffer::rasterize`]), and a
+    /// ray only for texels whose four bilinear taps do not all see the texel's own surface,
+    /// that is near depth discontinuities (silhouettes, occluder edges, creases). Where all
+    /// four taps see this surface the texel is visible, and where one sees an occluder in
+    /// front the halo rejects it whatever a ray would say, so only the texels in between
+    /// need a ray. It disagrees with [`VisibilityMethod::RayCast`] only where an occluder
+    /// slips between the four pixel centres, a sub-pixel detail the painting cannot show
+    /// either (measured: tests/prepass.rs, and `paintbake bench`).
+    #[default]
+    DepthPrepass,
 }
 
 /// The mesh's triangles in an obvhs compressed wide BVH.
@@ -90,7 +102,6 @@ pub struct SceneBvh {
     /// The mesh triangle behind each BVH primitive.
     triangle_of: Vec<u32>,
     rays: AtomicU64,
-    log: Option<Mutex<Vec<LoggedRay>>>,
 }
 
 impl SceneBvh {
@@ -114,7 +125,6 @@ impl SceneBvh {
                 triangles: Vec::new(),
                 triangle_of: Vec::new(),
                 rays: AtomicU64::new(0),
-                log: None,
             };
         }
         let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
@@ -137,21 +147,7 @@ impl SceneBvh {
             triangles,
             triangle_of,
             rays: AtomicU64::new(0),
-            log: None,
         }
-    }
-
-    /// Keeps every ray cast from now on, for [`SceneBvh::take_log`].
-    pub fn enable_ray_log(&mut self) {
-        self.log = Some(Mutex::new(Vec::new()));
-    }
-
-    /// The rays cast since logging was enabled.
-    pub fn take_log(&self) -> Vec<LoggedRay> {
-        self.log
-            .as_ref()
-            .map(|l| std::mem::take(&mut *l.lock().expect("ray log poisoned")))
-            .unwrap_or_default()
     }
 
     /// How many rays have been cast.
@@ -161,14 +157,6 @@ impl SceneBvh {
 
     fn count(&self, n: u64) {
         self.rays.fetch_add(n, Ordering::Relaxed);
-    }
-
-    fn record(&self, rays: &[LoggedRay]) {
-        if let Some(log) = &self.log {
-            log.lock()
-                .expect("ray log poisoned")
-                .extend_from_slice(rays);
-        }
     }
 
     /// The nearest hit within `tmax` among triangles not ignored: (triangle, t).
@@ -241,10 +229,22 @@ impl SceneBvh {
         })
     }
 
-    /// Casts the logged rays with nothing around them: the raw obvhs cost of a bake's rays.
-    pub fn replay(&self, rays: &[LoggedRay]) -> u64 {
-        rays.par_iter()
-            .map(|r| self.occluded(r.origin, r.direction, r.tmax, None) as u64)
+    /// The baseline of `paintbake bench`: one occlusion ray from each view's eye to every
+    /// texel, with nothing around it (no culling, no buffer, no projection, no sampling).
+    /// Returns how many rays found an occluder, so the work cannot be optimised away.
+    pub fn rays_to_every_texel(&self, texels: &[Texel], views: &[View]) -> u64 {
+        views
+            .iter()
+            .map(|view| {
+                texels
+                    .par_iter()
+                    .map(|t| {
+                        let (origin, direction, distance) = ray_to(&view.camera, t.position);
+                        let tmax = distance * (1.0 - RAY_EPSILON);
+                        self.occluded(origin, direction, tmax, None) as u64
+                    })
+                    .sum::<u64>()
+            })
             .sum()
     }
 }
@@ -276,20 +276,12 @@ impl GBuffer {
             .map(|y| {
                 let mut tris = Vec::with_capacity(width as usize);
                 let mut ts = Vec::with_capacity(width as usize);
-                let mut log = Vec::new();
                 for x in 0..width {
                     let uv = Vec2::new(
                         (x as f32 + 0.5) / width as f32,
                         (y as f32 + 0.5) / height as f32,
                     );
                     let (origin, direction) = camera.ray(uv);
-                    if bvh.log.is_some() {
-                        log.push(LoggedRay {
-                            origin,
-                            direction,
-                            tmax: f32::INFINITY,
-                        });
-                    }
                     match bvh.closest_hit(origin, direction, f32::INFINITY, ignore) {
                         Some((tri, t)) => {
                             tris.push(tri);
@@ -302,7 +294,6 @@ impl GBuffer {
                     }
                 }
                 bvh.count(width as u64);
-                bvh.record(&log);
                 (tris, ts)
             })
             .collect();
@@ -343,6 +334,9 @@ pub struct Sight {
     /// Which of the four bilinear taps of the view's pixel grid see this surface (bit 0
     /// top-left, 1 top-right, 2 bottom-left, 3 bottom-right); see [`footprint_taps`].
     pub taps: u8,
+    /// World size of one of the view's pixels at the texel's depth, for filters that
+    /// compare it with the texel's size ([`crate::sampling::PaintingFilter::Footprint`]).
+    pub pixel: f32,
 }
 
 /// Every bilinear tap usable.
@@ -370,12 +364,7 @@ pub fn seen_texels(
     texels
         .texels
         .par_iter()
-        .map_init(Vec::new, |log, t| {
-            let visible =
-                classify(bvh, view, &state, t.triangle, t.position, log).0 == Class::Visible;
-            log.clear();
-            visible
-        })
+        .map(|t| classify(bvh, view, &state, t.triangle, t.position).0 == Class::Visible)
         .collect()
 }
 
@@ -403,49 +392,119 @@ pub struct LayerFaces {
 }
 
 /// Computes, for every texel, whether `view` sees it and where: `None` for texels the
-/// painting must not colour.
+/// painting must not colour. Uses the default [`VisibilityMethod`].
 pub fn sights(
     bvh: &SceneBvh,
     geometry: &WorldGeometry,
     texels: &TexelGeometry,
     view: &View,
 ) -> Vec<Option<Sight>> {
-    let state = layer_faces(bvh, geometry, view);
-    let gbuffer = view.occlusion.then(|| {
-        GBuffer::render(
-            bvh,
-            &view.camera,
-            view.width,
-            view.height,
-            Some(&state.ignore),
-        )
-    });
-    texels
-        .texels
-        .par_chunks(4096)
-        .flat_map_iter(|chunk| {
-            let mut log = Vec::new();
-            let out: Vec<Option<Sight>> = chunk
-                .iter()
-                .map(|texel| {
-                    let (class, uv) =
-                        classify(bvh, view, &state, texel.triangle, texel.position, &mut log);
-                    if class != Class::Visible {
-                        return None;
-                    }
-                    let taps = match &gbuffer {
-                        Some(g) => footprint_taps(g, view, geometry, &state, texel, uv)?,
-                        None => ALL_TAPS,
-                    };
-                    let to_eye = view.camera.to_camera(texel.position);
-                    let angle = texel.normal.dot(to_eye).clamp(-1.0, 1.0).acos();
-                    Some(Sight { uv, angle, taps })
-                })
-                .collect();
-            bvh.record(&log);
-            out
+    ViewVisibility::new(bvh, geometry, view, VisibilityMethod::default()).sights(
+        bvh,
+        geometry,
+        &texels.texels,
+    )
+}
+
+/// What a view's visibility tests need, prepared once per painting so that the atlas can
+/// be tested tile by tile: the layer tables and the first-hit buffer.
+pub struct ViewVisibility {
+    pub view: View,
+    pub method: VisibilityMethod,
+    pub faces: LayerFaces,
+    /// The first-hit buffer at the view's image size; `None` without occlusion culling.
+    pub gbuffer: Option<GBuffer>,
+}
+
+impl ViewVisibility {
+    pub fn new(
+        bvh: &SceneBvh,
+        geometry: &WorldGeometry,
+        view: &View,
+        method: VisibilityMethod,
+    ) -> Self {
+        let faces = layer_faces(bvh, geometry, view);
+        let gbuffer = view.occlusion.then(|| match method {
+            VisibilityMethod::RayCast => GBuffer::render(
+                bvh,
+                &view.camera,
+                view.width,
+                view.height,
+                Some(&faces.ignore),
+            ),
+            VisibilityMethod::DepthPrepass => GBuffer::rasterize(
+                geometry,
+                &view.camera,
+                view.width,
+                view.height,
+                Some(&faces.ignore),
+            ),
+        });
+        ViewVisibility {
+            view: *view,
+            method,
+            faces,
+            gbuffer,
+        }
+    }
+
+    /// The sights of `texels` (any subset of the atlas's texels, such as a tile).
+    pub fn sights(
+        &self,
+        bvh: &SceneBvh,
+        geometry: &WorldGeometry,
+        texels: &[Texel],
+    ) -> Vec<Option<Sight>> {
+        texels
+            .par_iter()
+            .map(|texel| self.sight(bvh, geometry, texel))
+            .collect()
+    }
+
+    /// Tests 1-4 of the module doc for one texel (or a sample point inside one).
+    #[inline]
+    pub fn sight(&self, bvh: &SceneBvh, geometry: &WorldGeometry, texel: &Texel) -> Option<Sight> {
+        let view = &self.view;
+        let uv = match (self.method, &self.gbuffer) {
+            (VisibilityMethod::DepthPrepass, Some(_)) => {
+                // Tests 1-2 only; the buffer decides whether test 3 needs a ray.
+                match frame_test(view, &self.faces, texel.triangle, texel.position) {
+                    (Class::Visible, uv) => uv,
+                    _ => return None,
+                }
+            }
+            _ => {
+                let (class, uv) = classify(bvh, view, &self.faces, texel.triangle, texel.position);
+                if class != Class::Visible {
+                    return None;
+                }
+                uv
+            }
+        };
+        let taps = match &self.gbuffer {
+            Some(g) => {
+                let (taps, certain) = footprint_taps(g, view, geometry, &self.faces, texel, uv)?;
+                if self.method == VisibilityMethod::DepthPrepass
+                    && !certain
+                    && occlusion_ray(bvh, view, &self.faces, texel.position)
+                {
+                    return None;
+                }
+                taps
+            }
+            None => ALL_TAPS,
+        };
+        let to_eye = view.camera.to_camera(texel.position);
+        let angle = texel.normal.dot(to_eye).clamp(-1.0, 1.0).acos();
+        let depth = (texel.position - view.camera.eye).dot(view.camera.forward());
+        let pixel = view.camera.pixel_size_at(depth.max(0.0), view.height);
+        Some(Sight {
+            uv,
+            angle,
+            taps,
+            pixel,
         })
-        .collect()
+    }
 }
 
 impl LayerFaces {
@@ -480,19 +539,15 @@ pub fn layer_faces(bvh: &SceneBvh, geometry: &WorldGeometry, view: &View) -> Lay
         state.ignore = ignore_table(&state, layer);
         let exposed: Vec<bool> = (0..faces)
             .into_par_iter()
-            .map_init(Vec::new, |log, f| {
+            .map(|f| {
                 if state.peeled[f] || !state.front[f] {
                     return false;
                 }
                 let corners = geometry.triangles[f].map(|i| geometry.positions[i as usize]);
                 let exposed = FACE_SAMPLES.iter().all(|w| {
                     let p = corners[0] * w[0] + corners[1] * w[1] + corners[2] * w[2];
-                    classify(bvh, view, &state, f as u32, p, log).0 == Class::Visible
+                    classify(bvh, view, &state, f as u32, p).0 == Class::Visible
                 });
-                if log.len() > 1024 {
-                    bvh.record(log);
-                    log.clear();
-                }
                 exposed
             })
             .collect();
@@ -514,14 +569,21 @@ fn ignore_table(state: &LayerFaces, layer: u32) -> Vec<bool> {
 }
 
 /// Tests 1-3 of the module doc for one surface point of triangle `tri`.
-fn classify(
-    bvh: &SceneBvh,
-    view: &View,
-    state: &LayerFaces,
-    tri: u32,
-    p: Vec3,
-    log: &mut Vec<LoggedRay>,
-) -> (Class, Vec2) {
+fn classify(bvh: &SceneBvh, view: &View, state: &LayerFaces, tri: u32, p: Vec3) -> (Class, Vec2) {
+    let (class, uv) = frame_test(view, state, tri, p);
+    if class != Class::Visible || !view.occlusion {
+        return (class, uv);
+    }
+    if occlusion_ray(bvh, view, state, p) {
+        (Class::Occluded, uv)
+    } else {
+        (Class::Visible, uv)
+    }
+}
+
+/// Tests 1-2 of the module doc: the face is paintable and the point projects far enough
+/// inside the image. `Visible` here means "a candidate for test 3".
+fn frame_test(view: &View, state: &LayerFaces, tri: u32, p: Vec3) -> (Class, Vec2) {
     if state.peeled[tri as usize] || !state.front[tri as usize] {
         return (Class::Excluded, Vec2::ZERO);
     }
@@ -534,24 +596,16 @@ fn classify(
     if uv.x < margin.x || uv.y < margin.y || uv.x > 1.0 - margin.x || uv.y > 1.0 - margin.y {
         return (Class::Outside, uv);
     }
-    if !view.occlusion {
-        return (Class::Visible, uv);
-    }
+    (Class::Visible, uv)
+}
+
+/// Test 3 of the module doc: whether anything the layer does not ignore lies between the
+/// eye and `p`.
+fn occlusion_ray(bvh: &SceneBvh, view: &View, state: &LayerFaces, p: Vec3) -> bool {
     let (origin, direction, distance) = ray_to(&view.camera, p);
     let tmax = distance * (1.0 - RAY_EPSILON);
     bvh.count(1);
-    if bvh.log.is_some() {
-        log.push(LoggedRay {
-            origin,
-            direction,
-            tmax,
-        });
-    }
-    if bvh.occluded(origin, direction, tmax, Some(&state.ignore)) {
-        (Class::Occluded, uv)
-    } else {
-        (Class::Visible, uv)
-    }
+    bvh.occluded(origin, direction, tmax, Some(&state.ignore))
 }
 
 /// The ray from the camera to `p`: origin, unit direction and distance.
@@ -577,15 +631,18 @@ fn ray_to(camera: &Camera, p: Vec3) -> (Vec3, Vec3, f32) {
 /// tap that sees background, a surface behind (the texel lies on a silhouette, in front
 /// of what the tap shows) or a face the view cannot paint is dropped instead, and the remaining taps are used, so an
 /// object's own rim keeps its colour without mixing in what lies behind it. Returns the
-/// mask of usable taps, or `None`.
+/// mask of usable taps and whether the buffer alone proves the texel visible (all four
+/// taps usable, and none sees a surface in front of the texel's plane by more than a
+/// visibility ray's own slack, so nothing larger than the pixel spacing can lie between
+/// the eye and the texel), or `None`.
 fn footprint_taps(
     g: &GBuffer,
     view: &View,
     geometry: &WorldGeometry,
     state: &LayerFaces,
-    texel: &crate::atlas::Texel,
+    texel: &Texel,
     uv: Vec2,
-) -> Option<u8> {
+) -> Option<(u8, bool)> {
     let (tri, p) = (texel.triangle, texel.position);
     let normal = geometry.face_normals[tri as usize];
     let depth = (p - view.camera.eye).dot(view.camera.forward()).max(0.0);
@@ -605,6 +662,8 @@ fn footprint_taps(
     let (fx, fy) = (x - x.floor(), y - y.floor());
     let mut mask = 0u8;
     let mut usable_weight = 0.0;
+    let slack = RAY_EPSILON * depth;
+    let mut in_front = false;
     for (bit, (px, py, w)) in [
         (x0, y0, (1.0 - fx) * (1.0 - fy)),
         (x0 + 1, y0, fx * (1.0 - fy)),
@@ -652,12 +711,13 @@ fn footprint_taps(
             {
                 continue;
             }
+            in_front |= offset > slack;
         }
         mask |= 1 << bit;
         usable_weight += w;
     }
     // Far enough from every usable tap, the remaining ones would be extrapolated from.
-    (usable_weight >= MIN_TAP_WEIGHT).then_some(mask)
+    (usable_weight >= MIN_TAP_WEIGHT).then_some((mask, mask == ALL_TAPS && !in_front))
 }
 
 /// The least bilinear weight the usable taps of a footprint must carry (see

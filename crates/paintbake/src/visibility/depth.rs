@@ -1,0 +1,384 @@
+//! The depth pre-pass: a painting's first-hit buffer ([`GBuffer`]) by rasterising the mesh
+//! instead of casting one ray per pixel.
+//!
+//! The paper finds visible faces with a scan-line id buffer (section 4.2); this is that
+//! buffer, kept exact where it matters: coverage is decided at pixel centres by edge
+//! functions, and each covered pixel's depth is the exact intersection of the pixel's own
+//! ray with the triangle's plane, so the buffer holds the same triangle and distance a
+//! ray cast through the pixel centre finds (up to which of two faces wins exactly on a
+//! shared edge, where both are the same surface). With it, the bake tests most texels
+//! against the buffer alone and casts rays only near depth discontinuities (see
+//! [`super::VisibilityMethod::DepthPrepass`]).
+//!
+//! For a perspective camera, a point on a plane with normal n through v0 seen along the
+//! unnormalised ray r = forward + x·right + y·up (x, y the image-plane coordinates at unit
+//! depth) lies at depth z = n·(v0 − eye) / n·r, so 1/z is affine in (x, y): one multiply-add
+//! pair per pixel. For an orthographic camera the depth itself is affine.
+
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+use super::GBuffer;
+use crate::camera::{Camera, Projection};
+use crate::mesh::WorldGeometry;
+
+/// Rows per band of the image that one worker rasterises; bands are the unit of
+/// parallel work, each with its own slice of the buffer, so no pixel is shared.
+const BAND_ROWS: u32 = 16;
+
+/// A triangle ready for scan conversion: its (clipped) outline in pixel coordinates and
+/// the affine depth function of its plane.
+struct Prepared {
+    triangle: u32,
+    /// Up to four pixel-space corners (a triangle clipped by the near plane is a quad).
+    corners: [Vec2; 4],
+    count: usize,
+    /// Pixel bounding box, inclusive, clamped to the image.
+    min: (u32, u32),
+    max: (u32, u32),
+    /// Depth at image-plane point (x, y): perspective: 1/z = a + b·x + c·y;
+    /// orthographic: z = a + b·x + c·y.
+    a: f32,
+    b: f32,
+    c: f32,
+}
+
+impl GBuffer {
+    /// The first-hit buffer of `camera` by rasterisation, ignoring `ignore`d and
+    /// degenerate triangles: per pixel centre the nearest triangle in front of the camera
+    /// and the distance along that pixel's ray (as [`GBuffer::render`] finds by ray casts).
+    pub fn rasterize(
+        geometry: &WorldGeometry,
+        camera: &Camera,
+        width: u32,
+        height: u32,
+        ignore: Option<&[bool]>,
+    ) -> Self {
+        let size = width as usize * height as usize;
+        let mut triangle = vec![Self::MISS; size];
+        // Depth along the view axis while rasterising; turned into ray distance at the end.
+        let mut depth = vec![f32::INFINITY; size];
+        if width == 0 || height == 0 {
+            return GBuffer {
+                width,
+                height,
+                triangle,
+                t: depth,
+            };
+        }
+        let frame = Frame::of(camera, width, height);
+        let prepared: Vec<Prepared> = (0..geometry.triangles.len())
+            .into_par_iter()
+            .filter(|&t| geometry.face_normals[t] != Vec3::ZERO && !ignore.is_some_and(|ig| ig[t]))
+            .filter_map(|t| frame.prepare(geometry, t as u32))
+            .collect();
+        let bands = height.div_ceil(BAND_ROWS) as usize;
+        let mut per_band: Vec<Vec<u32>> = vec![Vec::new(); bands];
+        for (i, p) in prepared.iter().enumerate() {
+            for band in (p.min.1 / BAND_ROWS) as usize..=(p.max.1 / BAND_ROWS) as usize {
+                per_band[band].push(i as u32);
+            }
+        }
+        let band_pixels = (BAND_ROWS * width) as usize;
+        triangle
+            .par_chunks_mut(band_pixels)
+            .zip(depth.par_chunks_mut(band_pixels))
+            .zip(per_band.par_iter())
+            .enumerate()
+            .for_each(|(band, ((tris, depths), members))| {
+                let y0 = band as u32 * BAND_ROWS;
+                let y1 = (y0 + BAND_ROWS).min(height) - 1;
+                for &i in members {
+                    frame.scan(&prepared[i as usize], y0, y1, tris, depths);
+                }
+            });
+        // Depth along the axis to distance along each pixel's unit ray.
+        let frame = &frame;
+        let t = depth
+            .par_chunks(width as usize)
+            .enumerate()
+            .flat_map_iter(|(y, row)| {
+                row.iter().enumerate().map(move |(x, &z)| {
+                    if z.is_finite() {
+                        z * frame.stretch(x as u32, y as u32)
+                    } else {
+                        f32::INFINITY
+                    }
+                })
+            })
+            .collect();
+        GBuffer {
+            width,
+            height,
+            triangle,
+            t,
+        }
+    }
+}
+
+/// The camera's frame and the pixel grid, for projecting and scanning.
+struct Frame {
+    eye: Vec3,
+    right: Vec3,
+    up: Vec3,
+    forward: Vec3,
+    perspective: bool,
+    /// Half the image extent (at unit depth for perspective).
+    half: Vec2,
+    width: u32,
+    height: u32,
+    /// Closest depth a perspective corner may have before the triangle is clipped.
+    near: f32,
+}
+
+impl Frame {
+    fn of(camera: &Camera, width: u32, height: u32) -> Self {
+        let forward = camera.forward();
+        let (right, up) = (camera.right(), camera.true_up());
+        let (perspective, half_height) = match camera.projection {
+            Projection::Perspective { fov_y } => (true, (fov_y * 0.5).tan()),
+            Projection::Orthographic { height } => (false, height * 0.5),
+        };
+        // Near clipping only has to keep projections finite; a millionth of the distance
+        // to the at point is far below anything a painting resolves.
+        let near = (camera.at - camera.eye).length() * 1e-6;
+        Frame {
+            eye: camera.eye,
+            right,
+            up,
+            forward,
+            perspective,
+            half: Vec2::new(half_height * camera.aspect, half_height),
+            width,
+            height,
+            near,
+        }
+    }
+
+    /// Image-plane coordinates (x right, y up, at unit depth for perspective) of a pixel
+    /// position given in pixels from the top-left corner.
+    fn plane_of_pixel(&self, px: f32, py: f32) -> Vec2 {
+        Vec2::new(
+            (px / self.width as f32 * 2.0 - 1.0) * self.half.x,
+            (1.0 - py / self.height as f32 * 2.0) * self.half.y,
+        )
+    }
+
+    /// Pixel position of an image-plane point.
+    fn pixel_of_plane(&self, q: Vec2) -> Vec2 {
+        Vec2::new(
+            (0.5 + 0.5 * q.x / self.half.x) * self.width as f32,
+            (0.5 - 0.5 * q.y / self.half.y) * self.height as f32,
+        )
+    }
+
+    /// Ray length per unit of depth through pixel (x, y)'s centre.
+    fn stretch(&self, x: u32, y: u32) -> f32 {
+        if self.perspective {
+            let q = self.plane_of_pixel(x as f32 + 0.5, y as f32 + 0.5);
+            (1.0 + q.length_squared()).sqrt()
+        } else {
+            1.0
+        }
+    }
+
+    /// Camera-space (x right, y up, z forward) position of a world point.
+    fn to_camera(&self, p: Vec3) -> Vec3 {
+        let d = p - self.eye;
+        Vec3::new(d.dot(self.right), d.dot(self.up), d.dot(self.forward))
+    }
+
+    fn prepare(&self, geometry: &WorldGeometry, t: u32) -> Option<Prepared> {
+        let tri = geometry.triangles[t as usize];
+        let world = tri.map(|i| geometry.positions[i as usize]);
+        let cam = world.map(|p| self.to_camera(p));
+        // Clip against z ≥ near (perspective) or z ≥ 0 (orthographic: rays start on the
+        // eye plane and go forward).
+        let near = if self.perspective { self.near } else { 0.0 };
+        let mut clipped = [Vec3::ZERO; 4];
+        let mut count = 0;
+        for i in 0..3 {
+            let (a, b) = (cam[i], cam[(i + 1) % 3]);
+            if a.z >= near {
+                clipped[count] = a;
+                count += 1;
+            }
+            if (a.z >= near) != (b.z >= near) {
+                let s = (near - a.z) / (b.z - a.z);
+                clipped[count] = a + (b - a) * s;
+                count += 1;
+            }
+        }
+        if count < 3 {
+            return None;
+        }
+        let mut corners = [Vec2::ZERO; 4];
+        for (corner, c) in corners.iter_mut().zip(&clipped[..count]) {
+            let q = if self.perspective {
+                Vec2::new(c.x / c.z, c.y / c.z)
+            } else {
+                Vec2::new(c.x, c.y)
+            };
+            *corner = self.pixel_of_plane(q);
+        }
+        let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+        for c in &corners[..count] {
+            lo = lo.min(*c);
+            hi = hi.max(*c);
+        }
+        if !(lo.is_finite() && hi.is_finite()) {
+            return None;
+        }
+        // Pixel centres at i + 0.5 inside [lo, hi].
+        let first = |v: f32| (v - 0.5).ceil().max(0.0);
+        let last = |v: f32, n: u32| (v - 0.5).floor().min(n as f32 - 1.0);
+        let (x0, y0) = (first(lo.x), first(lo.y));
+        let (x1, y1) = (last(hi.x, self.width), last(hi.y, self.height));
+        if x0 > x1 || y0 > y1 {
+            return None;
+        }
+        // The plane through the triangle, in camera space.
+        let n = (cam[1] - cam[0]).cross(cam[2] - cam[0]);
+        let (a, b, c) = if self.perspective {
+            // 1/z = n·r / n·v0 with r = (x, y, 1).
+            let d = n.dot(cam[0]);
+            if d.abs() <= f32::MIN_POSITIVE {
+                // The plane passes through the eye: seen edge-on, it covers no pixel.
+                return None;
+            }
+            (n.z / d, n.x / d, n.y / d)
+        } else {
+            // z = (n·v0 − n.x·x − n.y·y) / n.z.
+            if n.z.abs() <= f32::MIN_POSITIVE {
+                return None;
+            }
+            (n.dot(cam[0]) / n.z, -n.x / n.z, -n.y / n.z)
+        };
+        Some(Prepared {
+            triangle: t,
+            corners,
+            count,
+            min: (x0 as u32, y0 as u32),
+            max: (x1 as u32, y1 as u32),
+            a,
+            b,
+            c,
+        })
+    }
+
+    /// Writes the pixels of rows y0..=y1 that `p` covers and is nearest at.
+    fn scan(&self, p: &Prepared, y0: u32, y1: u32, tris: &mut [u32], depths: &mut [f32]) {
+        let (ya, yb) = (p.min.1.max(y0), p.max.1.min(y1));
+        if ya > yb {
+            return;
+        }
+        // Orientation of the outline in pixel space, so "inside" is the same side of
+        // every edge whichever way the triangle winds.
+        let corners = &p.corners[..p.count];
+        let area: f32 = (0..p.count)
+            .map(|i| corners[i].perp_dot(corners[(i + 1) % p.count]))
+            .sum();
+        if area == 0.0 {
+            return;
+        }
+        let sign = area.signum();
+        // Edge i: inside where sign · (e × (q − c_i)) ≥ 0, written as α + β·x + γ·y.
+        let mut edges = [(0.0f32, 0.0f32, 0.0f32); 4];
+        for i in 0..p.count {
+            let (c0, c1) = (corners[i], corners[(i + 1) % p.count]);
+            let e = c1 - c0;
+            edges[i] = (sign * (e.x * -c0.y - e.y * -c0.x), sign * -e.y, sign * e.x);
+        }
+        let edges = &edges[..p.count];
+        for y in ya..=yb {
+            let py = y as f32 + 0.5;
+            let row = ((y - y0) * self.width) as usize;
+            let qy = self.plane_of_pixel(0.0, py).y;
+            for x in p.min.0..=p.max.0 {
+                let px = x as f32 + 0.5;
+                if edges.iter().any(|(a, b, c)| a + b * px + c * py < 0.0) {
+                    continue;
+                }
+                let qx = self.plane_of_pixel(px, 0.0).x;
+                let affine = p.a + p.b * qx + p.c * qy;
+                let z = if self.perspective {
+                    if affine <= 0.0 {
+                        continue;
+                    }
+                    1.0 / affine
+                } else {
+                    affine
+                };
+                let i = row + x as usize;
+                if z < depths[i] && z >= 0.0 {
+                    depths[i] = z;
+                    tris[i] = p.triangle;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::visibility::{BvhPreset, SceneBvh};
+
+    /// Compares the rasterised buffer with ray casts through every pixel centre.
+    fn agreement(geometry: &WorldGeometry, camera: &Camera, size: u32) -> (usize, f32) {
+        let bvh = SceneBvh::build(geometry, BvhPreset::MediumBuild);
+        let cast = GBuffer::render(&bvh, camera, size, size, None);
+        let raster = GBuffer::rasterize(geometry, camera, size, size, None);
+        let mut differ = 0;
+        let mut worst_t = 0f32;
+        for i in 0..cast.triangle.len() {
+            if cast.triangle[i] != raster.triangle[i] {
+                differ += 1;
+            } else if cast.triangle[i] != GBuffer::MISS {
+                worst_t = worst_t.max((cast.t[i] - raster.t[i]).abs() / cast.t[i]);
+            }
+        }
+        (differ, worst_t)
+    }
+
+    #[test]
+    fn rasterised_buffer_matches_ray_casts() {
+        let sphere = crate::demo::uv_sphere(24, 1.0).world();
+        for projection in [
+            Projection::Perspective { fov_y: 0.9 },
+            Projection::Orthographic { height: 2.5 },
+        ] {
+            let camera = Camera::new(
+                Vec3::new(0.4, 0.7, 3.0),
+                Vec3::ZERO,
+                Vec3::Y,
+                projection,
+                1.0,
+            )
+            .unwrap();
+            let (differ, worst_t) = agreement(&sphere, &camera, 128);
+            // Only pixel centres exactly on a shared edge may pick the other face.
+            assert!(
+                differ <= 8,
+                "{projection:?}: {differ} of 16384 pixels differ"
+            );
+            assert!(worst_t < 1e-4, "{projection:?}: relative t error {worst_t}");
+        }
+    }
+
+    #[test]
+    fn a_camera_inside_the_mesh_clips_at_the_near_plane() {
+        let sphere = crate::demo::uv_sphere(24, 1.0).world();
+        let camera = Camera::new(
+            Vec3::new(0.0, 0.0, 0.2),
+            Vec3::new(0.0, 0.0, -1.0),
+            Vec3::Y,
+            Projection::Perspective { fov_y: 1.6 },
+            1.0,
+        )
+        .unwrap();
+        let (differ, worst_t) = agreement(&sphere, &camera, 96);
+        assert!(differ <= 8, "{differ} of 9216 pixels differ");
+        assert!(worst_t < 1e-4, "relative t error {worst_t}");
+    }
+}
