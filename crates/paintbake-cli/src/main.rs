@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+mod chart;
 mod view;
 mod workflow;
 use clap::{Parser, Subcommand};
