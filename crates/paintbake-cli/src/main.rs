@@ -138,9 +138,12 @@ enum Command {
         /// Also write the figures as JSON here.
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
-        /// Also write the figures as CSV here.
-        #[arg(long, value_name = "FILE")]
-        csv: Option<PathBuf>,
+        /// Write the figures as CSV here.
+        #[arg(long, value_name = "FILE", default_value = "bench.csv")]
+        csv: PathBuf,
+        /// Write the charts (bake time against PSNR; bake time against texels) here.
+        #[arg(long, value_name = "FILE", default_value = "bench.png")]
+        chart: PathBuf,
     },
 }
 
@@ -310,6 +313,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             full,
             json,
             csv,
+            chart,
         } => {
             if let Some(bad) = samples.iter().find(|s| !matches!(s, 1 | 4)) {
                 anyhow::bail!("--samples: {bad} is not 1 or 4");
@@ -347,13 +351,70 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             if let Some(path) = json {
                 paintbake::io::write_atomic(&path, &serde_json::to_vec_pretty(&runs)?)?;
             }
-            if let Some(path) = csv {
-                paintbake::io::write_atomic(&path, paintbake::bench::csv(&runs).as_bytes())?;
-            }
+            paintbake::io::write_atomic(&csv, paintbake::bench::csv(&runs).as_bytes())?;
+            chart::write_chart(&chart, &bench_panels(&runs, demo), 1600, 700)?;
+            println!("wrote {} and {}", csv.display(), chart.display());
             let _ = std::fs::remove_dir_all(&work);
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// The bench's two charts: bake time against the lit level's PSNR (demo only, where the
+/// truth is known), and bake time against surface texels, one series per setting.
+fn bench_panels(runs: &[paintbake::bench::BenchRun], demo: bool) -> Vec<chart::Panel> {
+    let mut labels: Vec<&str> = Vec::new();
+    for run in runs {
+        if !labels.contains(&run.label.as_str()) {
+            labels.push(&run.label);
+        }
+    }
+    let series = |point: &dyn Fn(&paintbake::bench::BenchRun) -> Option<(f64, f64)>| {
+        labels
+            .iter()
+            .map(|label| chart::Series {
+                name: label.to_string(),
+                points: runs
+                    .iter()
+                    .filter(|r| r.label == *label)
+                    .filter_map(point)
+                    .collect(),
+            })
+            .collect()
+    };
+    let mut panels = Vec::new();
+    if demo {
+        panels.push(chart::Panel {
+            title: "Bake time against accuracy (demo, per atlas resolution)".into(),
+            x: chart::Axis {
+                label: "bake stage, seconds".into(),
+                log: true,
+            },
+            y: chart::Axis {
+                label: "lit atlas PSNR, dB".into(),
+                log: false,
+            },
+            series: series(&|r| {
+                let psnr = r.accuracy.as_ref()?.levels.last()?.psnr;
+                Some((r.timings.bake, psnr))
+            }),
+            lines: true,
+        });
+    }
+    panels.push(chart::Panel {
+        title: "Bake time against surface texels".into(),
+        x: chart::Axis {
+            label: "surface texels".into(),
+            log: true,
+        },
+        y: chart::Axis {
+            label: "bake stage, seconds".into(),
+            log: true,
+        },
+        series: series(&|r| Some((r.surface_texels as f64, r.timings.bake))),
+        lines: true,
+    });
+    panels
 }
 
 /// Linux's peak resident set size (VmHWM), reset by writing 5 to /proc/self/clear_refs;

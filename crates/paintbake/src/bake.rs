@@ -23,7 +23,9 @@ use crate::mesh::WorldGeometry;
 use crate::painting::{PaintingImages, interpolate};
 use crate::sampling::{GridTaps, ImageSampler, PaintingFilter};
 use crate::scene::PaintingKind;
-use crate::visibility::{BvhPreset, SceneBvh, Sight, View, ViewVisibility, VisibilityMethod};
+use crate::visibility::{
+    BvhPreset, LayerFaces, SceneBvh, Sight, View, ViewVisibility, VisibilityMethod, layer_faces,
+};
 
 /// Options of the bake, with documented defaults.
 #[derive(Clone, Debug, PartialEq)]
@@ -224,6 +226,7 @@ impl<'a> Prepared<'a> {
         geometry: &WorldGeometry,
         bvh: &SceneBvh,
         options: &BakeOptions,
+        faces: LayerFaces,
     ) -> Self {
         let start = Instant::now();
         let grid = (input.view.width, input.view.height);
@@ -233,7 +236,13 @@ impl<'a> Prepared<'a> {
         Prepared {
             input,
             grid,
-            visibility: ViewVisibility::new(bvh, geometry, &input.view, options.visibility),
+            visibility: ViewVisibility::with_faces(
+                bvh,
+                geometry,
+                &input.view,
+                options.visibility,
+                faces,
+            ),
             shades: images.shades.iter().map(|(d, i)| (*d, reader(i))).collect(),
             mask: images.mask.as_ref().map(reader),
             shininess: images.shininess.as_ref().map(reader),
@@ -616,6 +625,10 @@ pub fn hand_painted_chains(
     };
     let res = baked.resolution;
     let count = crate::mips::level_count(res);
+    let faces: Vec<LayerFaces> = paintings
+        .par_iter()
+        .map(|p| layer_faces(bvh, geometry, &p.view))
+        .collect();
     // Automatic levels above the first hand-painted one: weights are coverage.
     let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
     let automatic = |level0: &[Vec4], weight: &[f32]| -> Vec<Vec<Vec4>> {
@@ -675,7 +688,15 @@ pub fn hand_painted_chains(
                 }
             })
             .collect();
-        let at_level = bake(geometry, &level_texels, bvh, &inputs, options, &|_| {});
+        let at_level = bake_with_faces(
+            geometry,
+            &level_texels,
+            bvh,
+            &inputs,
+            options,
+            &faces,
+            &|_| {},
+        );
         for (atlas, baked_level) in baked.levels.iter_mut().zip(at_level.levels) {
             atlas.mips.push(baked_level.texels);
         }
@@ -719,6 +740,31 @@ pub fn bake(
     options: &BakeOptions,
     on_painting: &(dyn Fn(&str) + Sync),
 ) -> Baked {
+    let faces: Vec<LayerFaces> = paintings
+        .par_iter()
+        .map(|p| layer_faces(bvh, geometry, &p.view))
+        .collect();
+    bake_with_faces(
+        geometry,
+        texels,
+        bvh,
+        paintings,
+        options,
+        &faces,
+        on_painting,
+    )
+}
+
+/// [`bake`] with every painting's layer tables given.
+fn bake_with_faces(
+    geometry: &WorldGeometry,
+    texels: &TexelGeometry,
+    bvh: &SceneBvh,
+    paintings: &[PaintingInput],
+    options: &BakeOptions,
+    faces: &[LayerFaces],
+    on_painting: &(dyn Fn(&str) + Sync),
+) -> Baked {
     let levels = shade_levels(paintings);
     let n = texels.texels.len();
     let level_count = levels.len();
@@ -743,7 +789,8 @@ pub fn bake(
 
     let mut prepared: Vec<Prepared> = paintings
         .iter()
-        .map(|p| Prepared::new(p, geometry, bvh, options))
+        .zip(faces)
+        .map(|(p, f)| Prepared::new(p, geometry, bvh, options, f.clone()))
         .collect();
     // The view paintings' sums: mask and premultiplied values per own shade value.
     let mut view_masks: Vec<Vec<f32>> = Vec::new();

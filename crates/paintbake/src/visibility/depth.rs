@@ -75,8 +75,9 @@ impl GBuffer {
         let bands = height.div_ceil(BAND_ROWS) as usize;
         let mut per_band: Vec<Vec<u32>> = vec![Vec::new(); bands];
         for (i, p) in prepared.iter().enumerate() {
-            for band in (p.min.1 / BAND_ROWS) as usize..=(p.max.1 / BAND_ROWS) as usize {
-                per_band[band].push(i as u32);
+            let bands = (p.min.1 / BAND_ROWS) as usize..=(p.max.1 / BAND_ROWS) as usize;
+            for members in &mut per_band[bands] {
+                members.push(i as u32);
             }
         }
         let band_pixels = (BAND_ROWS * width) as usize;

@@ -382,6 +382,7 @@ const FACE_SAMPLES: [[f32; 3]; 7] = [
 ];
 
 /// The per-face tables of a view at one layer.
+#[derive(Clone, Debug)]
 pub struct LayerFaces {
     /// Faces whose geometric normal points towards the camera.
     front: Vec<bool>,
@@ -423,7 +424,25 @@ impl ViewVisibility {
         view: &View,
         method: VisibilityMethod,
     ) -> Self {
-        let faces = layer_faces(bvh, geometry, view);
+        Self::with_faces(
+            bvh,
+            geometry,
+            view,
+            method,
+            layer_faces(bvh, geometry, view),
+        )
+    }
+
+    /// [`ViewVisibility::new`] with the view's layer tables already computed (they depend
+    /// on the mesh, camera and layer, not on the image size, so a bake of mip levels
+    /// computes them once).
+    pub fn with_faces(
+        bvh: &SceneBvh,
+        geometry: &WorldGeometry,
+        view: &View,
+        method: VisibilityMethod,
+        faces: LayerFaces,
+    ) -> Self {
         let gbuffer = view.occlusion.then(|| match method {
             VisibilityMethod::RayCast => GBuffer::render(
                 bvh,
@@ -544,11 +563,10 @@ pub fn layer_faces(bvh: &SceneBvh, geometry: &WorldGeometry, view: &View) -> Lay
                     return false;
                 }
                 let corners = geometry.triangles[f].map(|i| geometry.positions[i as usize]);
-                let exposed = FACE_SAMPLES.iter().all(|w| {
+                FACE_SAMPLES.iter().all(|w| {
                     let p = corners[0] * w[0] + corners[1] * w[1] + corners[2] * w[2];
                     classify(bvh, view, &state, f as u32, p).0 == Class::Visible
-                });
-                exposed
+                })
             })
             .collect();
         for (peeled, exposed) in state.peeled.iter_mut().zip(exposed) {
