@@ -375,7 +375,7 @@ pub fn csv(runs: &[BenchRun]) -> String {
         let v = &r.variant;
         let (psnr, coverage) = accuracy_cells(r, 3, 4).unwrap_or_default();
         out += &format!(
-            "{},{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{:.4},{:.4},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.6},{:.4},{},{},{}\n",
             v.resolution,
             v.samples_per_texel,
             v.filter.name(),
