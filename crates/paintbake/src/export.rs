@@ -151,49 +151,81 @@ pub fn coverage_values(baked: &Baked) -> Vec<f32> {
         .collect()
 }
 
+/// One atlas image of the asset, before encoding: borrowed from the bake, so listing them
+/// costs nothing and [`Image::encode`] can run them in parallel.
+#[derive(Clone, Copy)]
+enum Image<'a> {
+    /// Linear colour, written sRGB.
+    Srgb(&'a [Vec4], u32),
+    /// Linear data in [0,1] (normal maps), written without the sRGB curve.
+    Linear(&'a [Vec4], u32),
+    /// One linear channel.
+    Grey(&'a [f32], u32),
+    /// 1 where covered, 0 elsewhere.
+    Coverage(&'a [bool], u32),
+}
+
+impl Image<'_> {
+    fn encode(self) -> Result<Vec<u8>> {
+        match self {
+            Image::Srgb(texels, size) => encode_png_srgb(texels, size, size),
+            Image::Linear(texels, size) => encode_png_linear(texels, size, size),
+            Image::Grey(values, size) => encode_png_grey(values, size, size),
+            Image::Coverage(covered, size) => {
+                let grey: Vec<u8> = covered.iter().map(|&c| if c { 255 } else { 0 }).collect();
+                encode_png(&grey, size, size, image::ExtendedColorType::L8)
+            }
+        }
+    }
+}
+
 /// Builds the asset. Images are given as PNG bytes in texture order: index 0 is the
 /// highest shade level, then the other levels from the lowest up, then coverage, then the
 /// shininess and normal maps when the bake has them, then each view painting's mask and
 /// levels.
+///
+/// The images are listed first and encoded afterwards, in parallel: at 8192² one PNG
+/// takes seconds, and an asset holds half a dozen full-size ones.
 pub fn build(
     mesh: &Mesh,
     baked: &Baked,
     settings: &ExportSettings,
 ) -> Result<(GltfAsset, Vec<Vec<u8>>)> {
+    use rayon::prelude::*;
     let res = baked.resolution;
-    let mut pngs = vec![encode_png_srgb(&baked.highest().texels, res, res)?];
+    let mut images = vec![Image::Srgb(&baked.highest().texels, res)];
     let mut shade_levels = Vec::new();
     let top = baked.levels.len() - 1;
     for (i, level) in baked.levels.iter().enumerate() {
         let texture = if i == top {
             0
         } else {
-            pngs.push(encode_png_srgb(&level.texels, res, res)?);
-            pngs.len() - 1
+            images.push(Image::Srgb(&level.texels, res));
+            images.len() - 1
         };
         let mut entry = json!({ "shade": level.shade, "texture": { "index": texture } });
         add_mip_levels(
             &mut entry["texture"],
-            &mut pngs,
+            &mut images,
             &level.mips,
             res,
-            encode_png_srgb,
-        )?;
+            Image::Srgb,
+        );
         shade_levels.push(entry);
     }
-    pngs.push(encode_png_grey(&coverage_values(baked), res, res)?);
-    let coverage_texture = pngs.len() - 1;
+    images.push(Image::Coverage(&baked.covered, res));
+    let coverage_texture = images.len() - 1;
     let shininess_texture = match &baked.shininess {
         Some(values) => {
-            pngs.push(encode_png_grey(values, res, res)?);
-            Some(pngs.len() - 1)
+            images.push(Image::Grey(values, res));
+            Some(images.len() - 1)
         }
         None => None,
     };
     let normal_texture = match &baked.normals {
         Some(normals) => {
-            pngs.push(encode_png_linear(normals, res, res)?);
-            Some(pngs.len() - 1)
+            images.push(Image::Linear(normals, res));
+            Some(images.len() - 1)
         }
         None => None,
     };
@@ -201,28 +233,27 @@ pub fn build(
     // View-dependent paintings (paper 4.1.2): a linear mask and sRGB colour per level.
     let mut view_paintings = Vec::new();
     for view in &baked.views {
-        pngs.push(encode_png_grey(&view.mask, res, res)?);
-        let mut mask_texture = json!({ "index": pngs.len() - 1 });
-        let mask_mips: Vec<Vec<Vec4>> = view
-            .mask_mips
-            .iter()
-            .map(|l| l.iter().map(|&m| Vec4::splat(m)).collect())
-            .collect();
-        add_mip_levels(&mut mask_texture, &mut pngs, &mask_mips, res, |t, w, h| {
-            let grey: Vec<f32> = t.iter().map(|v| v.x).collect();
-            encode_png_grey(&grey, w, h)
-        })?;
+        images.push(Image::Grey(&view.mask, res));
+        let mut mask_texture = json!({ "index": images.len() - 1 });
+        add_mip_levels(
+            &mut mask_texture,
+            &mut images,
+            &view.mask_mips,
+            res,
+            Image::Grey,
+        );
         let mut levels = Vec::new();
         for level in &view.levels {
-            pngs.push(encode_png_srgb(&level.texels, res, res)?);
-            let mut entry = json!({ "shade": level.shade, "texture": { "index": pngs.len() - 1 } });
+            images.push(Image::Srgb(&level.texels, res));
+            let mut entry =
+                json!({ "shade": level.shade, "texture": { "index": images.len() - 1 } });
             add_mip_levels(
                 &mut entry["texture"],
-                &mut pngs,
+                &mut images,
                 &level.mips,
                 res,
-                encode_png_srgb,
-            )?;
+                Image::Srgb,
+            );
             levels.push(entry);
         }
         view_paintings.push(json!({
@@ -235,6 +266,23 @@ pub fn build(
             "shadeLevels": levels,
         }));
     }
+    // Largest first, so that a big image is not left to run alone at the end.
+    let mut order: Vec<usize> = (0..images.len()).collect();
+    order.sort_by_key(|&i| {
+        std::cmp::Reverse(match images[i] {
+            Image::Srgb(_, size)
+            | Image::Linear(_, size)
+            | Image::Grey(_, size)
+            | Image::Coverage(_, size) => size,
+        })
+    });
+    let mut encoded: Vec<(usize, Vec<u8>)> = order
+        .into_par_iter()
+        .with_max_len(1)
+        .map(|i| Ok((i, images[i].encode()?)))
+        .collect::<Result<_>>()?;
+    encoded.sort_by_key(|(i, _)| *i);
+    let pngs: Vec<Vec<u8>> = encoded.into_iter().map(|(_, png)| png).collect();
 
     let mut writer = BufferWriter::default();
     let (nodes, meshes) = write_nodes(mesh, &mut writer, Some(0))?;
@@ -321,24 +369,23 @@ pub fn build(
 /// texture reference of the extension as `"mipLevels": [{ "index": t1 }, ...]`, one PNG texture per level, so
 /// viewers can upload exactly these levels (docs/conventions.md). Nothing for an
 /// automatic chain.
-fn add_mip_levels(
+fn add_mip_levels<'a, T>(
     entry: &mut Value,
-    pngs: &mut Vec<Vec<u8>>,
-    mips: &[Vec<Vec4>],
+    images: &mut Vec<Image<'a>>,
+    mips: &'a [Vec<T>],
     res: u32,
-    encode: impl Fn(&[Vec4], u32, u32) -> Result<Vec<u8>>,
-) -> Result<()> {
+    image: impl Fn(&'a [T], u32) -> Image<'a>,
+) {
     if mips.is_empty() {
-        return Ok(());
+        return;
     }
     let mut levels = Vec::new();
     for (i, texels) in mips.iter().enumerate() {
         let size = crate::mips::level_size(res, i as u32 + 1);
-        pngs.push(encode(texels, size, size)?);
-        levels.push(json!({ "index": pngs.len() - 1 }));
+        images.push(image(texels, size));
+        levels.push(json!({ "index": images.len() - 1 }));
     }
     entry["mipLevels"] = Value::Array(levels);
-    Ok(())
 }
 
 /// Writes the node tree and one mesh per mesh-bearing node; primitives use `material`.
@@ -427,29 +474,32 @@ pub fn mesh_glb(mesh: &Mesh) -> Result<Vec<u8>> {
 }
 
 /// Packages as a binary .glb with the images embedded in the BIN chunk.
+///
+/// The image offsets are laid out first and the bytes copied once, straight into the
+/// file: at 8192² the images are hundreds of megabytes, and a BIN chunk assembled on its
+/// own would hold them a second time.
 pub fn to_glb(asset: &GltfAsset, pngs: &[Vec<u8>]) -> Vec<u8> {
+    let padded = |n: usize| n.next_multiple_of(4);
     let mut json = asset.json.clone();
-    let mut bin = asset.bin.clone();
     let mut views = json["bufferViews"].as_array().cloned().unwrap_or_default();
     let mut images = Vec::new();
+    let mut bin_len = padded(asset.bin.len());
     for png in pngs {
-        align4(&mut bin);
-        views.push(json!({ "buffer": 0, "byteOffset": bin.len(), "byteLength": png.len() }));
+        views.push(json!({ "buffer": 0, "byteOffset": bin_len, "byteLength": png.len() }));
         images.push(json!({ "bufferView": views.len() - 1, "mimeType": "image/png" }));
-        bin.extend_from_slice(png);
+        bin_len = padded(bin_len + png.len());
     }
-    align4(&mut bin);
     json["bufferViews"] = Value::Array(views);
     if !images.is_empty() {
         json["images"] = Value::Array(images);
     }
-    json["buffers"] = json!([{ "byteLength": bin.len() }]);
+    json["buffers"] = json!([{ "byteLength": bin_len }]);
 
     let mut json_bytes = serde_json::to_vec(&json).expect("JSON always serialises");
     while !json_bytes.len().is_multiple_of(4) {
         json_bytes.push(b' ');
     }
-    let total = 12 + 8 + json_bytes.len() + 8 + bin.len();
+    let total = 12 + 8 + json_bytes.len() + 8 + bin_len;
     let mut out = Vec::with_capacity(total);
     out.extend_from_slice(b"glTF");
     out.extend_from_slice(&2u32.to_le_bytes());
@@ -457,9 +507,16 @@ pub fn to_glb(asset: &GltfAsset, pngs: &[Vec<u8>]) -> Vec<u8> {
     out.extend_from_slice(&(json_bytes.len() as u32).to_le_bytes());
     out.extend_from_slice(b"JSON");
     out.extend_from_slice(&json_bytes);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(&(bin_len as u32).to_le_bytes());
     out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
+    let bin_start = out.len();
+    out.extend_from_slice(&asset.bin);
+    for png in pngs {
+        out.resize(bin_start + padded(out.len() - bin_start), 0);
+        out.extend_from_slice(png);
+    }
+    out.resize(bin_start + bin_len, 0);
+    debug_assert_eq!(out.len(), total);
     out
 }
 

@@ -31,6 +31,7 @@ pub mod mips;
 pub mod painting;
 pub mod pipeline;
 pub mod render;
+pub mod scale;
 pub mod scene;
 pub mod shading;
 pub mod visibility;

@@ -7,9 +7,30 @@
 //! continues colours smoothly across the gutter.
 
 use glam::Vec4;
+use rayon::prelude::*;
+
+/// Calls `f` with every in-bounds 8-neighbour of texel `i`, rows from the top, left to
+/// right: a fixed order, so sums over neighbours round the same on every run.
+#[inline]
+fn for_each_neighbour(i: usize, width: usize, height: usize, mut f: impl FnMut(usize)) {
+    let (x, y) = (i % width, i / width);
+    let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
+    let (y0, y1) = (y.saturating_sub(1), (y + 1).min(height - 1));
+    for ny in y0..=y1 {
+        for nx in x0..=x1 {
+            if (nx, ny) != (x, y) {
+                f(ny * width + nx);
+            }
+        }
+    }
+}
 
 /// Fills every texel with `filled[i] == false` that is connected to a filled texel within
 /// `max_rings` rings (all of them when `None`). Returns how many texels were filled.
+///
+/// The ring's values are computed in parallel (at 8192² a gutter holds tens of millions
+/// of texels in rings hundreds deep); each reads only earlier rings, so the result does
+/// not depend on the thread count.
 pub fn dilate(
     values: &mut [Vec4],
     filled: &mut [bool],
@@ -19,19 +40,23 @@ pub fn dilate(
 ) -> usize {
     assert_eq!(values.len(), width * height);
     assert_eq!(filled.len(), width * height);
-    let neighbours = |i: usize| {
-        let (x, y) = ((i % width) as i64, (i / width) as i64);
-        (-1i64..=1)
-            .flat_map(move |dy| (-1i64..=1).map(move |dx| (x + dx, y + dy)))
-            .filter(move |&(nx, ny)| {
-                (nx, ny) != (x, y) && nx >= 0 && ny >= 0 && nx < width as i64 && ny < height as i64
+    if values.is_empty() {
+        return 0;
+    }
+    // The frontier: unfilled texels next to a filled one, in index order.
+    let mut frontier: Vec<usize> = {
+        let filled = &*filled;
+        (0..values.len())
+            .into_par_iter()
+            .filter(|&i| {
+                let mut any = false;
+                if !filled[i] {
+                    for_each_neighbour(i, width, height, |n| any |= filled[n]);
+                }
+                any
             })
-            .map(move |(nx, ny)| ny as usize * width + nx as usize)
+            .collect()
     };
-    // The frontier: unfilled texels next to a filled one.
-    let mut frontier: Vec<usize> = (0..values.len())
-        .filter(|&i| !filled[i] && neighbours(i).any(|n| filled[n]))
-        .collect();
     let mut queued = vec![false; values.len()];
     for &i in &frontier {
         queued[i] = true;
@@ -40,27 +65,34 @@ pub fn dilate(
     let mut ring = 0;
     while !frontier.is_empty() && max_rings.is_none_or(|m| ring < m) {
         // Compute the whole ring before marking it, so each ring reads only earlier rings.
-        let ring_values: Vec<Vec4> = frontier
-            .iter()
-            .map(|&i| {
-                let (sum, count) = neighbours(i)
-                    .filter(|&n| filled[n])
-                    .fold((Vec4::ZERO, 0.0), |(s, c), n| (s + values[n], c + 1.0));
-                sum / count
-            })
-            .collect();
-        let mut next = Vec::new();
+        let ring_values: Vec<Vec4> = {
+            let (values, filled) = (&*values, &*filled);
+            frontier
+                .par_iter()
+                .map(|&i| {
+                    let (mut sum, mut count) = (Vec4::ZERO, 0.0);
+                    for_each_neighbour(i, width, height, |n| {
+                        if filled[n] {
+                            sum += values[n];
+                            count += 1.0;
+                        }
+                    });
+                    sum / count
+                })
+                .collect()
+        };
         for (&i, v) in frontier.iter().zip(ring_values) {
             values[i] = v;
             filled[i] = true;
         }
+        let mut next = Vec::new();
         for &i in &frontier {
-            for n in neighbours(i) {
+            for_each_neighbour(i, width, height, |n| {
                 if !filled[n] && !queued[n] {
                     queued[n] = true;
                     next.push(n);
                 }
-            }
+            });
         }
         total += frontier.len();
         frontier = next;

@@ -70,22 +70,38 @@ impl TexelGeometry {
             }
         }
 
-        let results: Vec<(Vec<Texel>, usize)> = binned
-            .par_iter()
-            .enumerate()
-            .map(|(band, triangles)| rasterize_band(geometry, resolution, band as u32, triangles))
-            .collect();
-
-        let mut texels = Vec::with_capacity(results.iter().map(|r| r.0.len()).sum());
+        // Bands are rasterised a few per thread at a time and appended in order, so that
+        // besides the growing texel list only those few bands' texels are alive. (At
+        // 8192² the texels take gigabytes; rasterising every band before concatenating
+        // held them twice whenever the allocator kept the freed bands.)
+        let width = resolution as usize;
+        let mut index = vec![NONE; width * width];
+        let mut texels: Vec<Texel> = Vec::new();
         let mut overlapping_texels = 0;
-        for (band_texels, overlaps) in results {
-            texels.extend(band_texels);
-            overlapping_texels += overlaps;
+        let batch = rayon::current_num_threads().max(1) * 4;
+        for (batch_index, batch_bands) in binned.chunks(batch).enumerate() {
+            let first_band = batch_index * batch;
+            let results: Vec<(Vec<Texel>, usize)> = batch_bands
+                .par_iter()
+                .enumerate()
+                .map(|(i, triangles)| {
+                    rasterize_band(geometry, resolution, (first_band + i) as u32, triangles)
+                })
+                .collect();
+            for (band_texels, overlaps) in results {
+                let offset = texels.len();
+                assert!(
+                    offset + band_texels.len() < NONE as usize,
+                    "more texels than the u32 index can address"
+                );
+                for (i, t) in band_texels.iter().enumerate() {
+                    index[t.y as usize * width + t.x as usize] = (offset + i) as u32;
+                }
+                texels.extend(band_texels);
+                overlapping_texels += overlaps;
+            }
         }
-        let mut index = vec![NONE; resolution as usize * resolution as usize];
-        for (i, t) in texels.iter().enumerate() {
-            index[(t.y * resolution + t.x) as usize] = i as u32;
-        }
+        texels.shrink_to_fit();
         TexelGeometry {
             resolution,
             texels,
@@ -136,6 +152,13 @@ fn rasterize_band(
         let y_start = (min.y.floor().max(0.0) as u32).max(y0);
         let y_end = (max.y.ceil() as i64).clamp(0, y1 as i64) as u32;
         let inv_area = 1.0 / (b - a).perp_dot(c - a);
+        // Each barycentric times its vertex's altitude is the signed distance to the
+        // opposite edge's line. A texel centre farther than 1.5 texels outside any edge
+        // line is farther than √2 from the triangle, so no edge claim can reach it: most
+        // of a large triangle's bounding box is skipped without the nearest-point search.
+        let twice_area = (b - a).perp_dot(c - a).abs();
+        let altitude = [c - b, a - c, b - a].map(|e| twice_area / e.length().max(1e-30));
+        let reach = 1.5;
         for y in y_start..y_end {
             for x in x_start..x_end {
                 let p = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
@@ -161,7 +184,10 @@ fn rasterize_band(
                             })
                         }
                     }
-                } else {
+                } else if -b0 * altitude[0] < reach
+                    && -b1 * altitude[1] < reach
+                    && -b2 * altitude[2] < reach
+                {
                     let (bary, nearest) = closest_point_barycentric(p, a, b, c);
                     let d = p - nearest;
                     // Bilinear taps reach one texel in x and y from the sample point.
@@ -180,7 +206,7 @@ fn rasterize_band(
         }
     }
 
-    let mut texels = Vec::new();
+    let mut texels = Vec::with_capacity(claims.iter().filter(|c| c.is_some()).count());
     for (i, claim) in claims.iter().enumerate() {
         let Some(claim) = claim else { continue };
         let x = (i % width) as u32;
