@@ -32,6 +32,7 @@ pub mod painting;
 pub mod pipeline;
 pub mod render;
 pub mod sampling;
+pub mod scale;
 pub mod scene;
 pub mod shading;
 pub mod visibility;

@@ -8,6 +8,22 @@
 
 use glam::Vec4;
 
+/// Calls `f` with every in-bounds 8-neighbour of texel `i`, rows from the top, left to
+/// right: a fixed order, so sums over neighbours round the same on every run.
+#[inline]
+fn for_each_neighbour(i: usize, width: usize, height: usize, mut f: impl FnMut(usize)) {
+    let (x, y) = (i % width, i / width);
+    let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
+    let (y0, y1) = (y.saturating_sub(1), (y + 1).min(height - 1));
+    for ny in y0..=y1 {
+        for nx in x0..=x1 {
+            if (nx, ny) != (x, y) {
+                f(ny * width + nx);
+            }
+        }
+    }
+}
+
 /// Fills every texel with `filled[i] == false` that is connected to a filled texel within
 /// `max_rings` rings (all of them when `None`). Returns how many texels were filled.
 pub fn dilate(
@@ -44,26 +60,18 @@ impl DilationPlan {
     pub fn new(filled: &[bool], width: usize, height: usize, max_rings: Option<usize>) -> Self {
         assert_eq!(filled.len(), width * height);
         let mut filled = filled.to_vec();
-        let neighbours = |i: usize| {
-            let (x, y) = (i % width, i / width);
-            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
-            let (y0, y1) = (y.saturating_sub(1), (y + 1).min(height - 1));
-            (y0..=y1)
-                .flat_map(move |ny| (x0..=x1).map(move |nx| ny * width + nx))
-                .filter(move |&n| n != i)
-        };
         // The frontier: unfilled texels next to a filled one (found from the filled side,
         // which is cheaper where most of the atlas is filled or empty).
         let mut frontier: Vec<usize> = Vec::new();
         let mut queued = vec![false; filled.len()];
         for i in 0..filled.len() {
             if filled[i] {
-                for n in neighbours(i) {
+                for_each_neighbour(i, width, height, |n| {
                     if !filled[n] && !queued[n] {
                         queued[n] = true;
                         frontier.push(n);
                     }
-                }
+                });
             }
         }
         let mut plan = DilationPlan {
@@ -77,8 +85,11 @@ impl DilationPlan {
             // rings.
             for &i in &frontier {
                 plan.targets.push(i as u32);
-                plan.sources
-                    .extend(neighbours(i).filter(|&n| filled[n]).map(|n| n as u32));
+                for_each_neighbour(i, width, height, |n| {
+                    if filled[n] {
+                        plan.sources.push(n as u32);
+                    }
+                });
                 plan.ranges.push(plan.sources.len() as u32);
             }
             for &i in &frontier {
@@ -86,12 +97,12 @@ impl DilationPlan {
             }
             let mut next = Vec::new();
             for &i in &frontier {
-                for n in neighbours(i) {
+                for_each_neighbour(i, width, height, |n| {
                     if !filled[n] && !queued[n] {
                         queued[n] = true;
                         next.push(n);
                     }
-                }
+                });
             }
             frontier = next;
             ring += 1;
