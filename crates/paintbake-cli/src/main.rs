@@ -135,6 +135,11 @@ enum Command {
         /// Every combination instead of one setting at a time.
         #[arg(long)]
         full: bool,
+        /// Run the scale grid instead: the demo vase tessellated to 1k..1M triangles (at
+        /// 2048²) and a 100k-triangle vase at 512²..8192², with their own UVs; writes
+        /// scale.csv and scale.png (time against triangles and texels, peak memory).
+        #[arg(long)]
+        scale: bool,
         /// Also write the figures as JSON here.
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
@@ -311,10 +316,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             visibility,
             bvh,
             full,
+            scale,
             json,
             csv,
             chart,
         } => {
+            if scale {
+                return scale_bench(json);
+            }
             if let Some(bad) = samples.iter().find(|s| !matches!(s, 1 | 4)) {
                 anyhow::bail!("--samples: {bad} is not 1 or 4");
             }
@@ -358,6 +367,102 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `paintbake bench --scale`: the scale grid, its table, CSV and chart.
+fn scale_bench(json: Option<PathBuf>) -> anyhow::Result<ExitCode> {
+    use paintbake::scale::{ScaleOptions, Sweep, csv, run, table};
+    let work = std::env::temp_dir().join(format!("paintbake-scale-{}", std::process::id()));
+    let options = ScaleOptions::default();
+    eprintln!(
+        "scale grid in {}: triangles {:?} at {}², resolutions {:?} at {} triangles",
+        work.display(),
+        options.triangles,
+        options.triangle_sweep_resolution,
+        options.resolutions,
+        options.resolution_sweep_triangles
+    );
+    let runs = run(&options, &work, &peak_memory, &|r| {
+        eprintln!(
+            "  {:>8} triangles, {:>5}²: bake {:.2} s, total {:.2} s, peak {} MiB",
+            r.triangles,
+            r.resolution,
+            r.timings.bake,
+            r.timings.total,
+            r.peak_memory.map_or(0, |b| b >> 20)
+        );
+    })?;
+    print!("{}", table(&runs));
+    paintbake::io::write_atomic(Path::new("scale.csv"), csv(&runs).as_bytes())?;
+    if let Some(path) = json {
+        paintbake::io::write_atomic(&path, &serde_json::to_vec_pretty(&runs)?)?;
+    }
+    let sweep = |s: Sweep| runs.iter().filter(move |r| r.sweep == s);
+    let line = |name: &str, points: Vec<(f64, f64)>| chart::Series {
+        name: name.into(),
+        points,
+    };
+    let axis = |label: &str| chart::Axis {
+        label: label.into(),
+        log: true,
+    };
+    let stages = |s: Sweep, x: &dyn Fn(&paintbake::scale::ScaleRun) -> f64| {
+        vec![
+            line("total", sweep(s).map(|r| (x(r), r.timings.total)).collect()),
+            line(
+                "bake stage",
+                sweep(s).map(|r| (x(r), r.timings.bake)).collect(),
+            ),
+        ]
+    };
+    let panels = vec![
+        chart::Panel {
+            title: format!(
+                "Time against triangles ({}²)",
+                options.triangle_sweep_resolution
+            ),
+            x: axis("triangles"),
+            y: axis("seconds"),
+            series: stages(Sweep::Triangles, &|r| r.triangles as f64),
+            lines: true,
+        },
+        chart::Panel {
+            title: format!(
+                "Time against texels ({}k triangles)",
+                options.resolution_sweep_triangles / 1000
+            ),
+            x: axis("surface texels"),
+            y: axis("seconds"),
+            series: stages(Sweep::Resolution, &|r| r.surface_texels as f64),
+            lines: true,
+        },
+        chart::Panel {
+            title: "Peak memory".into(),
+            x: axis("surface texels (resolution sweep) / triangles (triangle sweep)"),
+            y: axis("peak resident MiB"),
+            series: vec![
+                line(
+                    "resolution sweep",
+                    sweep(Sweep::Resolution)
+                        .filter_map(|r| {
+                            Some((r.surface_texels as f64, (r.peak_memory? >> 20) as f64))
+                        })
+                        .collect(),
+                ),
+                line(
+                    "triangle sweep",
+                    sweep(Sweep::Triangles)
+                        .filter_map(|r| Some((r.triangles as f64, (r.peak_memory? >> 20) as f64)))
+                        .collect(),
+                ),
+            ],
+            lines: true,
+        },
+    ];
+    chart::write_chart(Path::new("scale.png"), &panels, 2100, 700)?;
+    println!("wrote scale.csv and scale.png");
+    let _ = std::fs::remove_dir_all(&work);
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The bench's two charts: bake time against the lit level's PSNR (demo only, where the

@@ -45,12 +45,45 @@ pub fn psnr(rmse: f64) -> f64 {
     }
 }
 
+/// Which texels at least one of `views` sees geometrically ([`seen_texels`]): the set
+/// coverage is measured against. Depends only on the mesh, atlas and views, so callers
+/// comparing several bakes of one atlas compute it once.
+pub fn seen_by_any(
+    bvh: &SceneBvh,
+    geometry: &WorldGeometry,
+    texels: &TexelGeometry,
+    views: &[View],
+) -> Vec<bool> {
+    let mut seen = vec![false; texels.texels.len()];
+    for view in views {
+        for (s, v) in seen
+            .iter_mut()
+            .zip(seen_texels(bvh, geometry, texels, view))
+        {
+            *s |= v;
+        }
+    }
+    seen
+}
+
 /// Compares `baked` with `truth(position, shade)` at every covered interior texel.
 pub fn measure(
     baked: &Baked,
     texels: &TexelGeometry,
     truth: &(dyn Fn(Vec3, f32) -> Vec3 + Sync),
     seen_by_views: Option<(&SceneBvh, &WorldGeometry, &[View])>,
+) -> Accuracy {
+    let seen =
+        seen_by_views.map(|(bvh, geometry, views)| seen_by_any(bvh, geometry, texels, views));
+    measure_with_seen(baked, texels, truth, seen.as_deref())
+}
+
+/// [`measure`] with the views' seen set ([`seen_by_any`]) already computed.
+pub fn measure_with_seen(
+    baked: &Baked,
+    texels: &TexelGeometry,
+    truth: &(dyn Fn(Vec3, f32) -> Vec3 + Sync),
+    seen: Option<&[bool]>,
 ) -> Accuracy {
     let res = baked.resolution;
     let interior: Vec<&crate::atlas::Texel> = texels.texels.iter().filter(|t| t.interior).collect();
@@ -84,20 +117,11 @@ pub fn measure(
         })
         .collect();
 
-    let (seen, covered_seen) = match seen_by_views {
-        Some((bvh, geometry, views)) => {
-            let mut seen = vec![false; texels.texels.len()];
-            for view in views {
-                for (s, v) in seen
-                    .iter_mut()
-                    .zip(seen_texels(bvh, geometry, texels, view))
-                {
-                    *s |= v;
-                }
-            }
+    let (seen, covered_seen) = match seen {
+        Some(seen) => {
             let mut count = 0;
             let mut covered = 0;
-            for (t, s) in texels.texels.iter().zip(&seen) {
+            for (t, s) in texels.texels.iter().zip(seen) {
                 if t.interior && *s {
                     count += 1;
                     covered += baked.covered[(t.y * res + t.x) as usize] as usize;

@@ -52,9 +52,10 @@ pub struct BakeOptions {
     /// Sub-samples per texel edge: 1 (default, the texel centre) or 2 (a 2×2 grid, four
     /// samples per texel, each with its own visibility), clamped to 1..=4.
     pub samples_per_edge: u32,
-    /// Texels per tile (default 262,144): the atlas is baked tile by tile, every painting
+    /// Texels per tile (default 16,384): the atlas is baked tile by tile, every painting
     /// over one tile before the next, so per-painting scratch memory is a tile's, not an
-    /// atlas's, whatever the number of paintings.
+    /// atlas's, whatever the number of paintings, and a tile's texels and sums stay in
+    /// cache while every painting passes over them.
     pub tile_texels: usize,
 }
 
@@ -69,7 +70,7 @@ impl Default for BakeOptions {
             visibility: VisibilityMethod::DepthPrepass,
             filter: PaintingFilter::Bilinear,
             samples_per_edge: 1,
-            tile_texels: 1 << 18,
+            tile_texels: 1 << 14,
         }
     }
 }
@@ -299,9 +300,9 @@ impl TexelFrames {
 
     /// The sample points of `texels` for `edge`² samples per texel, sample-major within
     /// each texel: the centre for one sample, a regular grid inside the texel otherwise.
-    fn samples(&self, texels: &[Texel], edge: u32) -> Vec<Texel> {
+    fn samples<'t>(&self, texels: &'t [Texel], edge: u32) -> std::borrow::Cow<'t, [Texel]> {
         if edge <= 1 {
-            return texels.to_vec();
+            return std::borrow::Cow::Borrowed(texels);
         }
         let mut out = Vec::with_capacity(texels.len() * (edge * edge) as usize);
         for t in texels {
@@ -319,7 +320,7 @@ impl TexelFrames {
                 }
             }
         }
-        out
+        std::borrow::Cow::Owned(out)
     }
 }
 
@@ -362,14 +363,12 @@ pub(crate) fn filled_atlas_planned(
     cache: &PlanCache,
 ) -> Vec<Vec4> {
     let resolution = texels.resolution as usize;
-    let values: Vec<Option<Vec4>> = (0..texels.texels.len())
-        .into_par_iter()
-        .map(&value)
-        .collect();
     let mut atlas = vec![fallback; resolution * resolution];
     let mut filled = vec![false; resolution * resolution];
-    for (t, v) in texels.texels.iter().zip(values) {
-        if let Some(v) = v {
+    // One pass in texel order: collecting the values first would hold a second,
+    // atlas-sized buffer (a gigabyte at 8192²).
+    for (i, t) in texels.texels.iter().enumerate() {
+        if let Some(v) = value(i) {
             let at = t.y as usize * resolution + t.x as usize;
             atlas[at] = v;
             filled[at] = true;
@@ -512,7 +511,7 @@ struct TileContext<'a> {
     frames: &'a TexelFrames,
     /// The tile's texels and their sample points (`per_texel` per texel, in order).
     texels: &'a [Texel],
-    samples: Vec<Texel>,
+    samples: std::borrow::Cow<'a, [Texel]>,
     edge: u32,
     per_texel: usize,
     levels: &'a [f32],
@@ -632,16 +631,17 @@ pub fn hand_painted_chains(
     // Automatic levels above the first hand-painted one: weights are coverage.
     let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
     let automatic = |level0: &[Vec4], weight: &[f32]| -> Vec<Vec<Vec4>> {
-        crate::mips::coverage_chain(level0, weight, res)
+        crate::mips::coverage_chain_levels(level0, weight, res, first)
             .into_iter()
             .skip(1)
             .take(first.saturating_sub(1) as usize)
             .map(|l| l.texels)
             .collect()
     };
-    for level in &mut baked.levels {
-        level.mips = automatic(&level.texels, &coverage);
-    }
+    baked
+        .levels
+        .par_iter_mut()
+        .for_each(|level| level.mips = automatic(&level.texels, &coverage));
     for view in &mut baked.views {
         let mask: Vec<Vec4> = view.mask.iter().map(|&m| Vec4::splat(m)).collect();
         let surface: Vec<f32> = texels_present(texels);

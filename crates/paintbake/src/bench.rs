@@ -19,7 +19,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::accuracy::{Accuracy, measure};
+use crate::accuracy::{Accuracy, measure_with_seen, seen_by_any};
 use crate::bake::BakeOptions;
 use crate::demo::surface_colour;
 use crate::error::{Error, Result};
@@ -192,8 +192,10 @@ pub fn run(
     let scene = Scene::load(&cached_scene)?;
     let views = views_of(&scene)?;
     let mut runs: Vec<BenchRun> = Vec::new();
-    // Per resolution: the baseline's seconds and rays, and the views' seen texels.
+    // Per resolution: the baseline's seconds and rays, and the views' seen texels (the
+    // atlas is the same for every variant at one resolution).
     let mut baselines: Vec<(u32, f64, u64)> = Vec::new();
+    let mut seen_sets: Vec<(u32, Vec<bool>)> = Vec::new();
     for variant in variants {
         let options = JobOptions {
             resolution: Some(variant.resolution),
@@ -224,13 +226,16 @@ pub fn run(
                 }
             };
         let accuracy = demo.then(|| {
-            let geometry = outcome.mesh.world();
-            measure(
-                &outcome.baked,
-                &outcome.texels,
-                &surface_colour,
-                Some((&outcome.bvh, &geometry, &views)),
-            )
+            if !seen_sets.iter().any(|(r, _)| *r == variant.resolution) {
+                let geometry = outcome.mesh.world();
+                let seen = seen_by_any(&outcome.bvh, &geometry, &outcome.texels, &views);
+                seen_sets.push((variant.resolution, seen));
+            }
+            let seen = seen_sets
+                .iter()
+                .find(|(r, _)| *r == variant.resolution)
+                .map(|(_, s)| s.as_slice());
+            measure_with_seen(&outcome.baked, &outcome.texels, &surface_colour, seen)
         });
         let run = BenchRun {
             variant,

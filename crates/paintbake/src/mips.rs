@@ -81,12 +81,23 @@ pub fn reduce(texels: &[Vec4], weight: &[f32], size: u32) -> (Vec<Vec4>, Vec<f32
 /// coverage `weight` (1 for a covered surface texel, 0 for gutter; fractional weights such
 /// as a view painting's mask work too).
 pub fn coverage_chain(texels: &[Vec4], weight: &[f32], size: u32) -> Vec<Level> {
+    coverage_chain_levels(texels, weight, size, level_count(size))
+}
+
+/// The first `levels` levels of [`coverage_chain`] (level 0 included), for callers that
+/// replace the rest.
+pub fn coverage_chain_levels(
+    texels: &[Vec4],
+    weight: &[f32],
+    size: u32,
+    levels: u32,
+) -> Vec<Level> {
     let mut chain = vec![Level {
         size,
         texels: texels.to_vec(),
     }];
     let mut current_weight = weight.to_vec();
-    while chain.last().expect("level 0").size > 1 {
+    while chain.last().expect("level 0").size > 1 && (chain.len() as u32) < levels {
         let top = chain.last().expect("level 0");
         let (texels, weight) = reduce(&top.texels, &current_weight, top.size);
         chain.push(Level {

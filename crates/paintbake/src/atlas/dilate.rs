@@ -7,6 +7,7 @@
 //! continues colours smoothly across the gutter.
 
 use glam::Vec4;
+use rayon::prelude::*;
 
 /// Calls `f` with every in-bounds 8-neighbour of texel `i`, rows from the top, left to
 /// right: a fixed order, so sums over neighbours round the same on every run.
@@ -60,19 +61,23 @@ impl DilationPlan {
     pub fn new(filled: &[bool], width: usize, height: usize, max_rings: Option<usize>) -> Self {
         assert_eq!(filled.len(), width * height);
         let mut filled = filled.to_vec();
-        // The frontier: unfilled texels next to a filled one (found from the filled side,
-        // which is cheaper where most of the atlas is filled or empty).
-        let mut frontier: Vec<usize> = Vec::new();
-        let mut queued = vec![false; filled.len()];
-        for i in 0..filled.len() {
-            if filled[i] {
-                for_each_neighbour(i, width, height, |n| {
-                    if !filled[n] && !queued[n] {
-                        queued[n] = true;
-                        frontier.push(n);
+        // The frontier: unfilled texels next to a filled one, in index order.
+        let mut frontier: Vec<usize> = {
+            let filled = &filled;
+            (0..filled.len())
+                .into_par_iter()
+                .filter(|&i| {
+                    let mut any = false;
+                    if !filled[i] {
+                        for_each_neighbour(i, width, height, |n| any |= filled[n]);
                     }
-                });
-            }
+                    any
+                })
+                .collect()
+        };
+        let mut queued = vec![false; filled.len()];
+        for &i in &frontier {
+            queued[i] = true;
         }
         let mut plan = DilationPlan {
             targets: Vec::new(),
