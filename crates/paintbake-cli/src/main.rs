@@ -438,7 +438,7 @@ fn scale_bench(json: Option<PathBuf>) -> anyhow::Result<ExitCode> {
         },
         chart::Panel {
             title: "Peak memory".into(),
-            x: axis("surface texels (resolution sweep) / triangles (triangle sweep)"),
+            x: axis("texels (resolution sweep), triangles"),
             y: axis("peak resident MiB"),
             series: vec![
                 line(
@@ -490,7 +490,7 @@ fn bench_panels(runs: &[paintbake::bench::BenchRun], demo: bool) -> Vec<chart::P
     let mut panels = Vec::new();
     if demo {
         panels.push(chart::Panel {
-            title: "Bake time against accuracy (demo, per atlas resolution)".into(),
+            title: "Bake time against lit PSNR (demo)".into(),
             x: chart::Axis {
                 label: "bake stage, seconds".into(),
                 log: true,

@@ -403,14 +403,13 @@ fn scalar_atlas(
 /// (visibility × mask × the largest alpha of its shade images, averaged over sub-samples)
 /// and each shade image's premultiplied value; returns the texels it covers.
 fn view_tile(
-    painting: &mut Prepared,
+    painting: &Prepared,
     tile: &TileContext,
     mask_out: &mut [f32],
     values_out: &mut [Vec4],
 ) -> usize {
     let per = tile.per_texel;
     let shade_count = painting.shades.len();
-    let painting = &*painting;
     let count = mask_out
         .par_iter_mut()
         .zip(values_out.par_chunks_mut(shade_count))
@@ -730,8 +729,10 @@ pub fn shade_levels(paintings: &[PaintingInput]) -> Vec<f32> {
     levels
 }
 
-/// Bakes the base-coat paintings into one atlas per shade level. `on_painting` is called
-/// after each painting (for progress bars).
+/// Bakes the base-coat paintings into one atlas per shade level, and the view-dependent
+/// paintings into their own atlases. The atlas is baked tile by tile with every painting
+/// over each tile, so `on_painting` is called for each painting once all tiles are done
+/// (for progress bars).
 pub fn bake(
     geometry: &WorldGeometry,
     texels: &TexelGeometry,

@@ -616,7 +616,8 @@ pub fn views_of(scene: &Scene) -> Result<Vec<View>> {
             let size = image::image_dimensions(&path).map_err(|e| {
                 scene.painting_error(i, &format!("shades[{j}].image"), e.to_string())
             })?;
-            if size.0 * size.1 > best.0 * best.1 {
+            // In u64: image headers may claim sizes whose product overflows u32.
+            if size.0 as u64 * size.1 as u64 > best.0 as u64 * best.1 as u64 {
                 best = size;
             }
         }

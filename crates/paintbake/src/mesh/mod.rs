@@ -54,7 +54,7 @@ pub struct MeshStats {
     pub degenerate_triangles: usize,
     /// Vertices no triangle refers to.
     pub unreferenced_vertices: usize,
-    /// Primitives skipped because they are points or lines.
+    /// Primitives skipped because they are points or lines, or hold no whole triangle.
     pub skipped_primitives: usize,
     /// Parts whose normals were computed because the input had none.
     pub parts_with_computed_normals: usize,
