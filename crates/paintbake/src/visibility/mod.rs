@@ -10,7 +10,9 @@
 //! 3. nothing may lie between the eye and the texel's surface point: one any-hit ray with
 //!    `tmax` just short of the point ([`RAY_EPSILON`] relative to the distance, which
 //!    tolerates float error on the point's own and neighbouring faces, so there is no
-//!    acne, yet stays far below any real wall thickness, so there are no leaks);
+//!    acne, yet stays far below any real wall thickness, so there are no leaks). With the
+//!    default [`VisibilityMethod::DepthPrepass`] the first-hit buffer of test 4 answers
+//!    first, and the ray is cast only where the buffer cannot prove the texel visible;
 //! 4. the halo: the four pixels whose colours bilinear filtering mixes must see this
 //!    same surface (the paper's pixel-wide halo around occluders). A first-hit buffer of
 //!    the painting's pixels (the [`GBuffer`]) answers that. A tap that sees an occluder in
