@@ -350,12 +350,18 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 rayon_threads()
             );
             print!("{}", paintbake::bench::table_header());
-            let (runs, atlas_seconds) =
-                paintbake::bench::run(&scene, &grid, demo, &work, &peak_memory, &|run| {
+            let (runs, atlas_seconds) = paintbake::bench::run(
+                &scene,
+                &grid,
+                demo,
+                &work,
+                &paintbake::bench::peak_memory,
+                &|run| {
                     print!("{}", paintbake::bench::table_row(run));
                     use std::io::Write;
                     let _ = std::io::stdout().flush();
-                })?;
+                },
+            )?;
             println!("atlas generated once, in {atlas_seconds:.2} s, and reused by every run");
             if let Some(path) = json {
                 paintbake::io::write_atomic(&path, &serde_json::to_vec_pretty(&runs)?)?;
@@ -382,7 +388,7 @@ fn scale_bench(json: Option<PathBuf>) -> anyhow::Result<ExitCode> {
         options.resolutions,
         options.resolution_sweep_triangles
     );
-    let runs = run(&options, &work, &peak_memory, &|r| {
+    let runs = run(&options, &work, &paintbake::bench::peak_memory, &|r| {
         eprintln!(
             "  {:>8} triangles, {:>5}²: bake {:.2} s, total {:.2} s, peak {} MiB",
             r.triangles,
@@ -520,19 +526,6 @@ fn bench_panels(runs: &[paintbake::bench::BenchRun], demo: bool) -> Vec<chart::P
         lines: true,
     });
     panels
-}
-
-/// Linux's peak resident set size (VmHWM), reset by writing 5 to /proc/self/clear_refs;
-/// `None` where /proc does not offer it.
-fn peak_memory(reset: bool) -> Option<u64> {
-    if reset {
-        std::fs::write("/proc/self/clear_refs", "5").ok()?;
-        return None;
-    }
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
 }
 
 fn parse_preset(text: &str) -> Result<paintbake::visibility::BvhPreset, String> {

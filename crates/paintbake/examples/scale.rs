@@ -1,4 +1,5 @@
-//! The scale grid from the command line, until the CLI's bench wires it in.
+//! The scale grid from the command line (`paintbake bench --scale` runs the same grid), plus
+//! single scale scenes and the timing of the stages around the bake core.
 //!
 //! `cargo run --release -p paintbake --example scale -- scene DIR TRIANGLES [PAINTING]`
 //! writes one scale scene (bake it with `paintbake bake DIR/scene.toml -o out.glb
@@ -10,16 +11,7 @@
 
 use std::path::PathBuf;
 
-fn peak_memory(reset: bool) -> Option<u64> {
-    if reset {
-        std::fs::write("/proc/self/clear_refs", "5").ok()?;
-        return None;
-    }
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
-}
+use paintbake::bench::peak_memory;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -410,7 +410,7 @@ fn view_tile(
 ) -> usize {
     let per = tile.per_texel;
     let shade_count = painting.shades.len();
-    let count = mask_out
+    mask_out
         .par_iter_mut()
         .zip(values_out.par_chunks_mut(shade_count))
         .zip(tile.texels.par_iter())
@@ -436,17 +436,15 @@ fn view_tile(
                 }
                 *mask_sum += mask * alpha / per as f32;
             }
-            (*mask_sum > tile.min_weight) as usize
+            // Below the weight threshold a texel says nothing, as with the base coat.
+            if *mask_sum <= tile.min_weight {
+                *mask_sum = 0.0;
+                values.iter_mut().for_each(|v| *v = Vec4::ZERO);
+                return 0;
+            }
+            1
         })
-        .sum();
-    // Below the weight threshold a texel says nothing, as with the base coat.
-    for (mask, values) in mask_out.iter_mut().zip(values_out.chunks_mut(shade_count)) {
-        if *mask <= tile.min_weight {
-            *mask = 0.0;
-            values.iter_mut().for_each(|v| *v = Vec4::ZERO);
-        }
-    }
-    count
+        .sum()
 }
 
 /// The atlases of a view painting from its summed mask and values.

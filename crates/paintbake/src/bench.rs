@@ -225,9 +225,9 @@ pub fn run(
                     (variant.resolution, seconds, rays)
                 }
             };
+        let geometry = outcome.mesh.world();
         let accuracy = demo.then(|| {
             if !seen_sets.iter().any(|(r, _)| *r == variant.resolution) {
-                let geometry = outcome.mesh.world();
                 let seen = seen_by_any(&outcome.bvh, &geometry, &outcome.texels, &views);
                 seen_sets.push((variant.resolution, seen));
             }
@@ -240,7 +240,7 @@ pub fn run(
         let run = BenchRun {
             variant,
             label: variant.label(),
-            triangles: outcome.mesh.world().triangles.len(),
+            triangles: geometry.triangles.len(),
             surface_texels: outcome.texels.texels.len(),
             peak_memory: peak,
             rays: outcome.report.bake.rays_cast,
@@ -282,6 +282,20 @@ fn cache_atlas(scene_path: &Path, resolution: u32, work_dir: &Path) -> Result<(P
         std::fs::create_dir_all(work_dir).map_err(|e| Error::io(work_dir, e))?;
     }
     Ok((cached, seconds))
+}
+
+/// Linux's peak resident set size (VmHWM) for [`run`]'s `peak_memory`: `reset` writes 5
+/// to /proc/self/clear_refs (and returns `None`); otherwise the high-water mark in bytes.
+/// `None` where /proc does not offer it.
+pub fn peak_memory(reset: bool) -> Option<u64> {
+    if reset {
+        std::fs::write("/proc/self/clear_refs", "5").ok()?;
+        return None;
+    }
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }
 
 /// The header of [`table`].

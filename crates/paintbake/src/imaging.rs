@@ -177,22 +177,7 @@ impl LinearImage {
     /// the edge; in the order top-left, top-right, bottom-left, bottom-right.
     #[inline]
     pub fn bilinear_taps(&self, uv: Vec2) -> [(u32, u32, f32); 4] {
-        let x = uv.x * self.width as f32 - 0.5;
-        let y = uv.y * self.height as f32 - 0.5;
-        let (x0f, y0f) = (x.floor(), y.floor());
-        let (fx, fy) = (x - x0f, y - y0f);
-        let max_x = self.width as i32 - 1;
-        let max_y = self.height as i32 - 1;
-        let x0 = (x0f as i32).clamp(0, max_x) as u32;
-        let x1 = (x0f as i32 + 1).clamp(0, max_x) as u32;
-        let y0 = (y0f as i32).clamp(0, max_y) as u32;
-        let y1 = (y0f as i32 + 1).clamp(0, max_y) as u32;
-        [
-            (x0, y0, (1.0 - fx) * (1.0 - fy)),
-            (x1, y0, fx * (1.0 - fy)),
-            (x0, y1, (1.0 - fx) * fy),
-            (x1, y1, fx * fy),
-        ]
+        bilinear_taps(self.width, self.height, uv)
     }
 
     /// Bilinear sample at normalised coordinates `uv`, with edge clamping.
@@ -228,6 +213,28 @@ impl LinearImage {
     pub fn straight(&self, x: u32, y: u32) -> (glam::Vec3, f32) {
         unpremultiply(self.get(x, y))
     }
+}
+
+/// [`LinearImage::bilinear_taps`] for any `width`×`height` pixel grid.
+#[inline]
+pub fn bilinear_taps(width: u32, height: u32, uv: Vec2) -> [(u32, u32, f32); 4] {
+    let x = uv.x * width as f32 - 0.5;
+    let y = uv.y * height as f32 - 0.5;
+
+    let (x0f, y0f) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0f, y - y0f);
+    let max_x = width as i32 - 1;
+    let max_y = height as i32 - 1;
+    let x0 = (x0f as i32).clamp(0, max_x) as u32;
+    let x1 = (x0f as i32 + 1).clamp(0, max_x) as u32;
+    let y0 = (y0f as i32).clamp(0, max_y) as u32;
+    let y1 = (y0f as i32 + 1).clamp(0, max_y) as u32;
+    [
+        (x0, y0, (1.0 - fx) * (1.0 - fy)),
+        (x1, y0, fx * (1.0 - fy)),
+        (x0, y1, (1.0 - fx) * fy),
+        (x1, y1, fx * fy),
+    ]
 }
 
 /// Splits a premultiplied value into straight colour and alpha (black where alpha is 0).

@@ -132,15 +132,13 @@ impl GridTaps {
     /// weighs them.
     #[inline]
     pub fn new(sight: &Sight, grid: (u32, u32)) -> Self {
-        let probe = LinearImage {
-            width: grid.0,
-            height: grid.1,
-            pixels: Vec::new(),
-        };
         let mut index = [0u32; 4];
         let mut weight = [0f32; 4];
         let mut total = 0.0;
-        for (bit, (x, y, w)) in probe.bilinear_taps(sight.uv).into_iter().enumerate() {
+        for (bit, (x, y, w)) in crate::imaging::bilinear_taps(grid.0, grid.1, sight.uv)
+            .into_iter()
+            .enumerate()
+        {
             index[bit] = y * grid.0 + x;
             if sight.taps & (1 << bit) != 0 {
                 weight[bit] = w;
