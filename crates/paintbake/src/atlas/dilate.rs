@@ -257,7 +257,8 @@ pub struct PlanCache {
 }
 
 impl PlanCache {
-    fn plan(&self, filled: &[bool], resolution: usize) -> std::sync::Arc<DilationPlan> {
+    /// The plan for `filled` (a `resolution²` pattern), made once per pattern.
+    pub fn plan(&self, filled: &[bool], resolution: usize) -> std::sync::Arc<DilationPlan> {
         let mut plans = self.plans.lock().expect("plan cache poisoned");
         if let Some((_, plan)) = plans.iter().find(|(pattern, _)| pattern == filled) {
             return plan.clone();
@@ -276,19 +277,44 @@ pub fn filled_atlas_planned(
     cache: &PlanCache,
 ) -> Vec<Vec4> {
     let resolution = texels.resolution as usize;
-    let mut atlas = vec![fallback; resolution * resolution];
-    let mut filled = vec![false; resolution * resolution];
-    // One pass in texel order: collecting the values first would hold a second,
-    // atlas-sized buffer (a gigabyte at 8192²).
-    for (i, t) in texels.texels.iter().enumerate() {
-        if let Some(v) = value(i) {
-            let at = t.y as usize * resolution + t.x as usize;
-            atlas[at] = v;
-            filled[at] = true;
-        }
-    }
+    let (mut atlas, filled) = defined_values(texels, fallback, value);
     cache.plan(&filled, resolution).apply(&mut atlas);
     atlas
+}
+
+/// Rows of the atlas per unit of parallel work in [`defined_values`] and in the bake's
+/// output loops.
+pub const BAND_ROWS: usize = 16;
+
+/// The atlas with `value(i)` at texel i where it is defined and `fallback` elsewhere, and
+/// which texels are defined. Filled band by band in parallel, straight into the atlas (no
+/// second atlas-sized buffer, a gigabyte at 8192²): on one core the fill was half the time
+/// of making an atlas at 2048².
+fn defined_values(
+    texels: &TexelGeometry,
+    fallback: Vec4,
+    value: impl Fn(usize) -> Option<Vec4> + Sync,
+) -> (Vec<Vec4>, Vec<bool>) {
+    let resolution = texels.resolution as usize;
+    let mut atlas: Vec<Vec4> = vec![fallback; resolution * resolution];
+    let mut filled = vec![false; resolution * resolution];
+    let band = BAND_ROWS * resolution.max(1);
+    atlas
+        .par_chunks_mut(band)
+        .zip(filled.par_chunks_mut(band))
+        .enumerate()
+        .for_each(|(b, (atlas, filled))| {
+            let top = (b * BAND_ROWS) as u32;
+            let rows = texels.rows(top, top + BAND_ROWS as u32);
+            for (i, t) in rows.clone().zip(&texels.texels[rows]) {
+                if let Some(v) = value(i) {
+                    let at = (t.y - top) as usize * resolution + t.x as usize;
+                    atlas[at] = v;
+                    filled[at] = true;
+                }
+            }
+        });
+    (atlas, filled)
 }
 
 #[cfg(test)]

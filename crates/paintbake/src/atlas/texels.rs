@@ -190,6 +190,13 @@ impl TexelGeometry {
         }
     }
 
+    /// The texels of atlas rows `top..bottom`: a run, since texels are in row-major order.
+    pub fn rows(&self, top: u32, bottom: u32) -> std::ops::Range<usize> {
+        let start = self.texels.partition_point(|t| t.y < top);
+        let end = start + self.texels[start..].partition_point(|t| t.y < bottom);
+        start..end
+    }
+
     /// The texel at an atlas position, if any.
     pub fn at(&self, x: u32, y: u32) -> Option<&Texel> {
         let i = self.index[(y * self.resolution + x) as usize];

@@ -11,7 +11,7 @@ use super::prepared::{Prepared, TexelFrames};
 use super::stream::PaintingSummary;
 use super::tiles::{LevelRule, TileContext, base_tile, view_tile};
 use super::{BakeOptions, BakeStats, Baked, PaintingStats, ShadeAtlas};
-use crate::atlas::dilate::{PlanCache, filled_atlas_planned};
+use crate::atlas::dilate::{BAND_ROWS, PlanCache, filled_atlas_planned};
 use crate::atlas::{Texel, TexelGeometry};
 use crate::mesh::WorldGeometry;
 use crate::visibility::SceneBvh;
@@ -249,23 +249,35 @@ impl Accumulator {
         let size = (resolution * resolution) as usize;
         let mut covered = vec![false; size];
         let mut atlas_weight = vec![0f32; size];
-        let mut uncovered = 0;
-        let mut covered_count = 0;
-        for (i, t) in texels.texels.iter().enumerate() {
-            let at = (t.y * resolution + t.x) as usize;
-            let is_covered = sums[i * level_count..(i + 1) * level_count]
-                .iter()
-                .any(|s| s.w > options.min_weight);
-            if t.interior {
-                if is_covered {
-                    covered_count += 1;
-                } else {
-                    uncovered += 1;
+        let weight = &self.weight;
+        let band = BAND_ROWS * resolution as usize;
+        // Per band of rows: (covered, uncovered) interior texels.
+        let (covered_count, uncovered) = covered
+            .par_chunks_mut(band)
+            .zip(atlas_weight.par_chunks_mut(band))
+            .enumerate()
+            .map(|(b, (covered, atlas_weight))| {
+                let top = (b * BAND_ROWS) as u32;
+                let rows = texels.rows(top, top + BAND_ROWS as u32);
+                let mut counts = (0, 0);
+                for (i, t) in rows.clone().zip(&texels.texels[rows]) {
+                    let at = ((t.y - top) * resolution + t.x) as usize;
+                    let is_covered = sums[i * level_count..(i + 1) * level_count]
+                        .iter()
+                        .any(|s| s.w > options.min_weight);
+                    if t.interior {
+                        if is_covered {
+                            counts.0 += 1;
+                        } else {
+                            counts.1 += 1;
+                        }
+                    }
+                    covered[at] = is_covered;
+                    atlas_weight[at] = weight[i];
                 }
-            }
-            covered[at] = is_covered;
-            atlas_weight[at] = self.weight[i];
-        }
+                counts
+            })
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
 
         let plans = PlanCache::default();
         let levels = layout
@@ -306,19 +318,19 @@ impl Accumulator {
             .as_ref()
             .map(|height| crate::bump::normal_map(geometry, texels, height, options.bump_depth));
 
-        let views = paintings
+        // Each view painting's sums are dropped as soon as its atlases are made.
+        let view_sums: Vec<(Vec<f32>, Vec<Vec4>)> =
+            self.view_masks.into_iter().zip(self.view_values).collect();
+        let jobs: Vec<_> = paintings
             .iter()
             .zip(&layout.view_slot)
             .filter_map(|(p, slot)| slot.map(|s| (p, s)))
-            .map(|(p, slot)| {
-                view_atlas(
-                    p,
-                    texels,
-                    &self.view_masks[slot],
-                    &self.view_values[slot],
-                    layout.view_shades[slot],
-                    &plans,
-                )
+            .zip(view_sums)
+            .collect();
+        let views = jobs
+            .into_par_iter()
+            .map(|((p, slot), (masks, values))| {
+                view_atlas(p, texels, &masks, &values, layout.view_shades[slot], &plans)
             })
             .collect();
 

@@ -38,33 +38,41 @@ pub(super) fn view_atlas(
     shades: usize,
     plans: &PlanCache,
 ) -> ViewAtlas {
-    let mask = filled_atlas_planned(
-        texels,
-        Vec4::ZERO,
-        |i| Some(Vec4::splat(mask_sums[i])),
-        plans,
-    )
-    .iter()
-    .map(|v| v.x)
-    .collect();
-    let levels = painting
-        .shades
-        .par_iter()
-        .enumerate()
-        .map(|(level, shade)| ShadeAtlas {
-            shade: *shade,
-            texels: filled_atlas_planned(
+    // The mask and the levels have different coverage patterns, so one's dilation plan
+    // is made while the other fills.
+    let (mask, levels) = rayon::join(
+        || {
+            filled_atlas_planned(
                 texels,
-                Vec3::splat(0.5).extend(1.0),
-                |i| {
-                    let v = values[i * shades + level];
-                    (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0))
-                },
+                Vec4::ZERO,
+                |i| Some(Vec4::splat(mask_sums[i])),
                 plans,
-            ),
-            mips: Vec::new(),
-        })
-        .collect();
+            )
+            .iter()
+            .map(|v| v.x)
+            .collect()
+        },
+        || {
+            painting
+                .shades
+                .par_iter()
+                .enumerate()
+                .map(|(level, shade)| ShadeAtlas {
+                    shade: *shade,
+                    texels: filled_atlas_planned(
+                        texels,
+                        Vec3::splat(0.5).extend(1.0),
+                        |i| {
+                            let v = values[i * shades + level];
+                            (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0))
+                        },
+                        plans,
+                    ),
+                    mips: Vec::new(),
+                })
+                .collect()
+        },
+    );
     let input = painting;
     let effect = match input.role {
         PaintingRole::View(effect) => effect,
