@@ -286,13 +286,22 @@ impl LinearImage {
     }
 }
 
+/// `x.floor()` for the finite values of pixel coordinates (|x| < 2³¹), without the libm
+/// call that `floor` is on x86-64 before SSE4.1: truncation, one step down for negative
+/// fractions. Every bilinear tap of the bake computes two (it was 2% of the bake).
+#[inline]
+pub fn floor_fast(x: f32) -> f32 {
+    let t = x as i32 as f32;
+    if t > x { t - 1.0 } else { t }
+}
+
 /// [`LinearImage::bilinear_taps`] for any `width`×`height` pixel grid.
 #[inline]
 pub fn bilinear_taps(width: u32, height: u32, uv: Vec2) -> [(u32, u32, f32); 4] {
     let x = uv.x * width as f32 - 0.5;
     let y = uv.y * height as f32 - 0.5;
 
-    let (x0f, y0f) = (x.floor(), y.floor());
+    let (x0f, y0f) = (floor_fast(x), floor_fast(y));
     let (fx, fy) = (x - x0f, y - y0f);
     let max_x = width as i32 - 1;
     let max_y = height as i32 - 1;
@@ -321,6 +330,35 @@ pub fn unpremultiply(v: Vec4) -> (glam::Vec3, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every float of [-4096, 4096] near an integer (±64 ulps, where truncation and
+    /// flooring part ways if anywhere) and a sweep of the values between.
+    #[test]
+    fn floor_fast_is_floor_on_pixel_coordinates() {
+        let check = |x: f32| {
+            assert_eq!(
+                floor_fast(x).to_bits() | 0x8000_0000,
+                x.floor().to_bits() | 0x8000_0000,
+                "{x}"
+            );
+        };
+        for k in -4096..=4096 {
+            let base = k as f32;
+            let mut up = base;
+            let mut down = base;
+            for _ in 0..64 {
+                check(up);
+                check(down);
+                up = up.next_up();
+                down = down.next_down();
+            }
+        }
+        let mut x = -4096.0f32;
+        while x < 4096.0 {
+            check(x);
+            x += 0.0137;
+        }
+    }
 
     #[test]
     fn srgb8_encoding_agrees_with_the_threshold_search() {

@@ -13,6 +13,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
 
+use rayon::prelude::*;
+
 use crate::error::{Error, Result};
 
 /// What exists on disk only while this process is writing: temporary files and scratch
@@ -376,14 +378,26 @@ impl OwnedFolder {
     /// The manifest file recording `files` (those inside the folder) on top of what was
     /// written before, to be written with them.
     pub fn manifest(&self, files: &[(PathBuf, Vec<u8>)]) -> (PathBuf, Vec<u8>) {
+        self.manifest_of(&self.hashed(files))
+    }
+
+    /// The manifest keys and content hashes of `files` inside the folder (the manifest
+    /// itself left out), hashed once and in parallel: the demo's folders hold 100 MB, and
+    /// hashing it twice on one core was 3% of `paintbake demo`.
+    fn hashed(&self, files: &[(PathBuf, Vec<u8>)]) -> Vec<(String, String)> {
+        files
+            .par_iter()
+            .filter_map(|(path, bytes)| {
+                let key = self.key(path).filter(|k| k != OUTPUT_MANIFEST)?;
+                Some((key, crate::workflow::manifest::content_hash(bytes)))
+            })
+            .collect()
+    }
+
+    /// The manifest file with `hashed` recorded on top of what was written before.
+    fn manifest_of(&self, hashed: &[(String, String)]) -> (PathBuf, Vec<u8>) {
         let mut written = self.written.clone();
-        for (path, bytes) in files {
-            if let Some(key) = self.key(path)
-                && key != OUTPUT_MANIFEST
-            {
-                written.insert(key, crate::workflow::manifest::content_hash(bytes));
-            }
-        }
+        written.extend(hashed.iter().cloned());
         let manifest = OutputManifest {
             version: 1,
             writer: self.what.clone(),
@@ -398,18 +412,11 @@ impl OwnedFolder {
     /// the updated manifest, all or none.
     pub fn write(&mut self, files: Vec<(PathBuf, Vec<u8>)>) -> Result<()> {
         self.check(&files.iter().map(|(p, _)| p.as_path()).collect::<Vec<_>>())?;
-        let manifest = self.manifest(&files);
+        let hashed = self.hashed(&files);
         let mut all = files;
-        all.push(manifest);
+        all.push(self.manifest_of(&hashed));
         write_all_atomic(&all)?;
-        for (p, b) in &all {
-            if let Some(key) = self.key(p)
-                && key != OUTPUT_MANIFEST
-            {
-                self.written
-                    .insert(key, crate::workflow::manifest::content_hash(b));
-            }
-        }
+        self.written.extend(hashed);
         Ok(())
     }
 
@@ -421,14 +428,10 @@ impl OwnedFolder {
             let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
             files.push((path.to_path_buf(), bytes));
         }
-        let (path, bytes) = self.manifest(&files);
+        let hashed = self.hashed(&files);
+        let (path, bytes) = self.manifest_of(&hashed);
         write_atomic(&path, &bytes)?;
-        for (p, b) in &files {
-            if let Some(key) = self.key(p) {
-                self.written
-                    .insert(key, crate::workflow::manifest::content_hash(b));
-            }
-        }
+        self.written.extend(hashed);
         Ok(())
     }
 }

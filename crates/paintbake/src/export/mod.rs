@@ -76,11 +76,11 @@ pub fn encode_png_srgb_with(
     height: u32,
     compression: PngCompression,
 ) -> Result<Vec<u8>> {
-    // Written into a buffer of the final size: a `flat_map` collect does not know its
-    // length and grows the vector as it goes.
-    let mut rgb = Vec::with_capacity(texels.len() * 3);
-    for t in texels {
-        rgb.extend_from_slice(&[
+    // Written into a buffer of the final size, three bytes at a time: a `flat_map`
+    // collect does not know its length, and pushing checks the capacity per texel.
+    let mut rgb = vec![0u8; texels.len() * 3];
+    for (out, t) in rgb.chunks_exact_mut(3).zip(texels) {
+        out.copy_from_slice(&[
             linear_to_srgb8(t.x),
             linear_to_srgb8(t.y),
             linear_to_srgb8(t.z),

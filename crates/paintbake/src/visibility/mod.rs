@@ -44,6 +44,7 @@ use rayon::prelude::*;
 
 use crate::atlas::{Texel, TexelGeometry};
 use crate::camera::Camera;
+use crate::imaging::floor_fast;
 use crate::mesh::WorldGeometry;
 
 mod depth;
@@ -422,17 +423,42 @@ pub struct ViewVisibility {
     hits: Vec<PixelHit>,
 }
 
-/// A first-hit buffer pixel's hit: the world point its ray reaches, and whether the face
-/// it sees can hold this view's colour (front-facing along the pixel's ray, and
-/// paintable at this layer). Computed with the very expressions the per-tap test used,
-/// so the test's results are unchanged.
+/// A first-hit buffer pixel's hit: the world point its ray reaches, the triangle it sees
+/// and whether that face can hold this view's colour (front-facing along the pixel's ray,
+/// and paintable at this layer). Computed with the very expressions the per-tap test
+/// used, so the test's results are unchanged. The triangle is kept here as well as in the
+/// buffer so that a tap reads one 16-byte record instead of two arrays: the taps' cache
+/// misses were the hot spot of the sight test.
 #[derive(Clone, Copy, Debug)]
 struct PixelHit {
     point: Vec3,
-    usable: bool,
+    /// The triangle seen, with [`PixelHit::USABLE`] set when its face is usable;
+    /// [`GBuffer::MISS`] for background. Triangle indices stay below
+    /// [`crate::limits::MAX_TRIANGLES`] (2²⁴), so the top bit is free.
+    tag: u32,
 }
 
-/// The [`PixelHit`] of every pixel of `g` (background pixels get an unusable origin).
+impl PixelHit {
+    const USABLE: u32 = 1 << 31;
+
+    #[inline]
+    fn is_miss(self) -> bool {
+        self.tag == GBuffer::MISS
+    }
+
+    /// The triangle seen (not to be asked of a miss).
+    #[inline]
+    fn triangle(self) -> u32 {
+        self.tag & !Self::USABLE
+    }
+
+    #[inline]
+    fn usable(self) -> bool {
+        self.tag & Self::USABLE != 0
+    }
+}
+
+/// The [`PixelHit`] of every pixel of `g` (background pixels get the origin and a miss).
 // `!(a >= 0)` rather than `a < 0`: a NaN normal must count as facing away, as it did.
 #[allow(clippy::neg_cmp_op_on_partial_ord)]
 fn pixel_hits(
@@ -441,6 +467,7 @@ fn pixel_hits(
     geometry: &WorldGeometry,
     state: &LayerFaces,
 ) -> Vec<PixelHit> {
+    const _: () = assert!(crate::limits::MAX_TRIANGLES <= PixelHit::USABLE as u64);
     (0..g.triangle.len())
         .into_par_iter()
         .map(|i| {
@@ -448,7 +475,7 @@ fn pixel_hits(
             if hit == GBuffer::MISS {
                 return PixelHit {
                     point: Vec3::ZERO,
-                    usable: false,
+                    tag: GBuffer::MISS,
                 };
             }
             let (px, py) = (i as u32 % g.width, i as u32 / g.width);
@@ -457,10 +484,11 @@ fn pixel_hits(
                 (py as f32 + 0.5) / g.height as f32,
             );
             let (origin, direction) = view.camera.ray(pixel_uv);
+            let usable = !(geometry.face_normals[hit as usize].dot(direction) >= 0.0)
+                && state.paintable(hit);
             PixelHit {
                 point: origin + direction * g.t[i],
-                usable: !(geometry.face_normals[hit as usize].dot(direction) >= 0.0)
-                    && state.paintable(hit),
+                tag: hit | if usable { PixelHit::USABLE } else { 0 },
             }
         })
         .collect()
@@ -801,8 +829,9 @@ fn footprint_taps(
     let reach = 3.0 * pixel / normal.dot(to_camera).max(0.25) + tolerance;
     let x = uv.x * g.width as f32 - 0.5;
     let y = uv.y * g.height as f32 - 0.5;
-    let (x0, y0) = (x.floor().max(0.0) as u32, y.floor().max(0.0) as u32);
-    let (fx, fy) = (x - x.floor(), y - y.floor());
+    let (xf, yf) = (floor_fast(x), floor_fast(y));
+    let (x0, y0) = (xf.max(0.0) as u32, yf.max(0.0) as u32);
+    let (fx, fy) = (x - xf, y - yf);
     let mut mask = 0u8;
     let mut usable_weight = 0.0;
     let slack = RAY_EPSILON * depth;
@@ -818,12 +847,12 @@ fn footprint_taps(
     {
         let (px, py) = (px.min(g.width - 1), py.min(g.height - 1));
         let i = (py * g.width + px) as usize;
-        let hit = g.triangle[i];
-        if hit == GBuffer::MISS {
+        let hit = hits[i];
+        if hit.is_miss() {
             continue;
         }
-        if hit != tri {
-            let PixelHit { point, usable } = hits[i];
+        if hit.triangle() != tri {
+            let (point, usable) = (hit.point, hit.usable());
             // The normal faces the camera, so positive distances are in front of the plane.
             let offset = (point - p).dot(normal);
             if offset > tolerance {
