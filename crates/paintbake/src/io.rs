@@ -214,32 +214,50 @@ pub fn write_all_atomic(files: &[(PathBuf, Vec<u8>)]) -> Result<()> {
     for (path, _) in files {
         check_writable_path(path)?;
     }
-    let mut staged: Vec<(PathBuf, PathBuf)> = Vec::new();
     let discard = |staged: &[(PathBuf, PathBuf)]| {
         for (temp, _) in staged {
             let _ = std::fs::remove_file(temp);
             unregister(temp);
         }
     };
+    let mut targets: Vec<(PathBuf, &PathBuf, &[u8])> = Vec::with_capacity(files.len());
+    let mut seen = std::collections::HashSet::new();
     for (path, bytes) in files {
+        if !seen.insert(path) {
+            return Err(Error::invalid(
+                path.display().to_string(),
+                "this output is written twice by one command",
+            ));
+        }
         let parent = parent_of(path);
-        if let Err(e) = std::fs::create_dir_all(&parent) {
-            discard(&staged);
-            return Err(Error::io(&parent, e));
-        }
+        std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
         sweep_stale_temps(&parent);
-        let temp = match temp_path(path) {
-            Ok(temp) => temp,
+        targets.push((temp_path(path)?, path, bytes));
+    }
+    // Staged in parallel: copying the bytes into the page cache was one core's work at
+    // the end of `paintbake demo` (a quarter of a second for its 100 MB).
+    let results: Vec<Result<(PathBuf, PathBuf)>> = targets
+        .into_par_iter()
+        .with_max_len(1)
+        .map(|(temp, path, bytes)| {
+            stage(&temp, bytes, false)
+                .map(|()| (temp, path.clone()))
+                .map_err(|e| Error::io(path, e))
+        })
+        .collect();
+    let mut staged: Vec<(PathBuf, PathBuf)> = Vec::with_capacity(results.len());
+    let mut failure = None;
+    for result in results {
+        match result {
+            Ok(pair) => staged.push(pair),
             Err(e) => {
-                discard(&staged);
-                return Err(e);
+                failure.get_or_insert(e);
             }
-        };
-        if let Err(e) = stage(&temp, bytes, false) {
-            discard(&staged);
-            return Err(Error::io(path, e));
         }
-        staged.push((temp, path.clone()));
+    }
+    if let Some(e) = failure {
+        discard(&staged);
+        return Err(e);
     }
     // Renames under the lock: a signal arriving now waits until every file is in place.
     let guard = scratch();
@@ -485,8 +503,8 @@ mod tests {
     #[test]
     fn a_failed_rename_removes_every_temporary_file_and_new_output() {
         let dir = scratch_dir("rename");
-        // The second target's folder is a file, so creating it fails after the first
-        // file was staged.
+        // The second target's folder is a file, so creating it fails before anything
+        // is staged.
         std::fs::write(dir.join("blocker"), b"x").unwrap();
         let files = vec![
             (dir.join("a.png"), b"a".to_vec()),
@@ -495,6 +513,37 @@ mod tests {
         assert!(write_all_atomic(&files).is_err());
         assert!(!dir.join("a.png").exists());
         assert!(temps_in(&dir).is_empty(), "{:?}", temps_in(&dir));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_failure_while_staging_in_parallel_discards_every_staged_file() {
+        let dir = scratch_dir("staging");
+        // A 250-byte name is a legal file name, but its temporary name is too long, so
+        // that one file fails to stage while the others stage beside it.
+        let long = "x".repeat(250);
+        let mut files: Vec<(PathBuf, Vec<u8>)> = (0..8)
+            .map(|i| (dir.join(format!("{i}.png")), vec![i as u8; 1 << 16]))
+            .collect();
+        files.insert(3, (dir.join(&long), b"long".to_vec()));
+        let error = write_all_atomic(&files).unwrap_err().to_string();
+        assert!(error.contains(&long), "{error}");
+        assert!(files.iter().all(|(p, _)| !p.exists()));
+        assert!(temps_in(&dir).is_empty(), "{:?}", temps_in(&dir));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_path_given_twice_is_refused_before_anything_is_written() {
+        let dir = scratch_dir("twice");
+        let files = vec![
+            (dir.join("a.png"), b"a".to_vec()),
+            (dir.join("a.png"), b"b".to_vec()),
+        ];
+        let error = write_all_atomic(&files).unwrap_err().to_string();
+        assert!(error.contains("written twice"), "{error}");
+        assert!(!dir.join("a.png").exists());
+        assert!(temps_in(&dir).is_empty());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
