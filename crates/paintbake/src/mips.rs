@@ -12,7 +12,7 @@
 use glam::Vec4;
 use rayon::prelude::*;
 
-use crate::atlas::dilate::dilate;
+use crate::atlas::dilate::PlanCache;
 
 /// One level of a chain: `size × size` texels, row-major.
 #[derive(Clone, Debug, PartialEq)]
@@ -35,6 +35,17 @@ pub fn level_count(size: u32) -> u32 {
 /// returns the next level's texels and weights (the mean of the children's weights).
 /// Texels whose children all have weight 0 are dilated from weighted neighbours.
 pub fn reduce(texels: &[Vec4], weight: &[f32], size: u32) -> (Vec<Vec4>, Vec<f32>) {
+    reduce_planned(texels, weight, size, &PlanCache::default())
+}
+
+/// [`reduce`] with dilation plans shared through `plans`: atlases reduced by the same
+/// weights (the shade levels of one bake) fill the same texels in the same order.
+pub fn reduce_planned(
+    texels: &[Vec4],
+    weight: &[f32],
+    size: u32,
+    plans: &PlanCache,
+) -> (Vec<Vec4>, Vec<f32>) {
     let next = level_size(size, 1);
     let (s, n) = (size as usize, next as usize);
     let mut out = vec![Vec4::ZERO; n * n];
@@ -69,7 +80,7 @@ pub fn reduce(texels: &[Vec4], weight: &[f32], size: u32) -> (Vec<Vec4>, Vec<f32
             }
         });
     if filled.contains(&true) {
-        dilate(&mut out, &mut filled, n, n, None);
+        plans.plan(&filled, n).apply(&mut out);
     } else {
         // Nothing covered at all: keep the plain mean so the level is still defined.
         for y in 0..n {
@@ -113,6 +124,18 @@ pub fn coverage_levels_below(
     size: u32,
     levels: u32,
 ) -> Vec<Level> {
+    coverage_levels_below_planned(texels, weight, size, levels, &PlanCache::default())
+}
+
+/// [`coverage_levels_below`] with dilation plans shared through `plans` (see
+/// [`reduce_planned`]).
+pub fn coverage_levels_below_planned(
+    texels: &[Vec4],
+    weight: &[f32],
+    size: u32,
+    levels: u32,
+    plans: &PlanCache,
+) -> Vec<Level> {
     let mut chain: Vec<Level> = Vec::new();
     let mut current_weight: Option<Vec<f32>> = None;
     loop {
@@ -123,8 +146,12 @@ pub fn coverage_levels_below(
         if top_size <= 1 || chain.len() as u32 + 1 >= levels {
             break;
         }
-        let (next, next_weight) =
-            reduce(top, current_weight.as_deref().unwrap_or(weight), top_size);
+        let (next, next_weight) = reduce_planned(
+            top,
+            current_weight.as_deref().unwrap_or(weight),
+            top_size,
+            plans,
+        );
         chain.push(Level {
             size: level_size(top_size, 1),
             texels: next,

@@ -17,31 +17,51 @@ use rayon::prelude::*;
 
 use super::Baked;
 use crate::atlas::TexelGeometry;
+use crate::atlas::dilate::PlanCache;
 
-/// The automatic coverage-weighted levels above the first hand-painted one.
+/// The automatic coverage-weighted levels above the first hand-painted one. The shade
+/// levels share their weights and so their dilation plans; a view painting's mask and
+/// levels are reduced alongside.
 pub(super) fn automatic_levels(texels: &TexelGeometry, baked: &mut Baked, first: u32) {
     let res = baked.resolution;
     let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
-    let automatic = |level0: &[Vec4], weight: &[f32]| -> Vec<Vec<Vec4>> {
-        crate::mips::coverage_levels_below(level0, weight, res, first)
+    let plans = PlanCache::default();
+    let automatic = |level0: &[Vec4], weight: &[f32], plans: &PlanCache| -> Vec<Vec<Vec4>> {
+        crate::mips::coverage_levels_below_planned(level0, weight, res, first, plans)
             .into_iter()
             .take(first.saturating_sub(1) as usize)
             .map(|l| l.texels)
             .collect()
     };
-    baked
-        .levels
-        .par_iter_mut()
-        .for_each(|level| level.mips = automatic(&level.texels, &coverage));
     let surface = texels.presence();
-    for view in &mut baked.views {
-        let mask: Vec<Vec4> = view.mask.iter().map(|&m| Vec4::splat(m)).collect();
-        view.mask_mips = automatic(&mask, &surface)
-            .into_iter()
-            .map(|l| l.iter().map(|v| v.x).collect())
-            .collect();
-        for level in &mut view.levels {
-            level.mips = automatic(&level.texels, &view.mask);
-        }
-    }
+    let (levels, views) = (&mut baked.levels, &mut baked.views);
+    rayon::join(
+        || {
+            levels
+                .par_iter_mut()
+                .for_each(|level| level.mips = automatic(&level.texels, &coverage, &plans))
+        },
+        || {
+            views.par_iter_mut().for_each(|view| {
+                // Each view's levels share its mask as weights.
+                let view_plans = PlanCache::default();
+                let (mask, levels) = (&view.mask, &mut view.levels);
+                let (mask_mips, ()) = rayon::join(
+                    || {
+                        let mask: Vec<Vec4> = mask.iter().map(|&m| Vec4::splat(m)).collect();
+                        automatic(&mask, &surface, &PlanCache::default())
+                            .into_iter()
+                            .map(|l| l.iter().map(|v| v.x).collect())
+                            .collect()
+                    },
+                    || {
+                        levels.par_iter_mut().for_each(|level| {
+                            level.mips = automatic(&level.texels, mask, &view_plans)
+                        })
+                    },
+                );
+                view.mask_mips = mask_mips;
+            })
+        },
+    );
 }
