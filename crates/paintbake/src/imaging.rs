@@ -222,6 +222,21 @@ impl LinearImage {
                 let a = p[3].clamp(0.0, 1.0);
                 Vec4::new(p[0] * a, p[1] * a, p[2] * a, a)
             }));
+        } else if decoded.color().bytes_per_pixel() == decoded.color().channel_count() {
+            // 8-bit images read straight through the table; widening them to 16 bits
+            // first, as below, was a second copy of every image. The pixels are the same
+            // to the bit: v / 255 and 257v / 65535 are one real number, which division
+            // rounds to one float.
+            let table = srgb8_table();
+            let rgba = decoded.into_rgba8();
+            pixels.extend(rgba.pixels().map(|p| {
+                let a = p[3] as f32 / 255.0;
+                let channel = |v: u8| match encoding {
+                    Encoding::Linear => v as f32 / 255.0,
+                    Encoding::Srgb => table[v as usize],
+                };
+                Vec4::new(channel(p[0]) * a, channel(p[1]) * a, channel(p[2]) * a, a)
+            }));
         } else {
             let table = srgb8_table();
             // 16-bit PNGs keep their precision; the sRGB curve is then evaluated directly.
@@ -330,6 +345,49 @@ pub fn unpremultiply(v: Vec4) -> (glam::Vec3, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An 8-bit PNG decodes to the very pixels of the same image widened to 16 bits (the
+    /// 8-bit path reads the table directly), in every channel layout and both encodings.
+    #[test]
+    fn eight_bit_images_decode_as_their_sixteen_bit_widening() {
+        use image::{ColorType, ImageEncoder, codecs::png::PngEncoder};
+        let (w, h) = (16u32, 16u32);
+        let png = |bytes: &[u8], colour: ColorType| {
+            let mut out = Vec::new();
+            PngEncoder::new(&mut out)
+                .write_image(bytes, w, h, colour.into())
+                .unwrap();
+            out
+        };
+        for (narrow, wide, channels) in [
+            (ColorType::L8, ColorType::L16, 1),
+            (ColorType::La8, ColorType::La16, 2),
+            (ColorType::Rgb8, ColorType::Rgb16, 3),
+            (ColorType::Rgba8, ColorType::Rgba16, 4),
+        ] {
+            // Every byte value in every channel, alpha included.
+            let bytes: Vec<u8> = (0..w * h * channels)
+                .map(|i| (i * 37 % 256) as u8)
+                .collect();
+            // The encoder takes 16-bit samples in native byte order.
+            let widened: Vec<u8> = bytes
+                .iter()
+                .flat_map(|&v| (v as u16 * 257).to_ne_bytes())
+                .collect();
+            for encoding in [Encoding::Srgb, Encoding::Linear] {
+                let path = Path::new("test.png");
+                let a = LinearImage::decode(&png(&bytes, narrow), path, encoding).unwrap();
+                let b = LinearImage::decode(&png(&widened, wide), path, encoding).unwrap();
+                let bits = |i: &LinearImage| -> Vec<[u32; 4]> {
+                    i.pixels
+                        .iter()
+                        .map(|p| p.to_array().map(f32::to_bits))
+                        .collect()
+                };
+                assert_eq!(bits(&a), bits(&b), "{narrow:?} {encoding:?}");
+            }
+        }
+    }
 
     /// Every float of [-4096, 4096] near an integer (±64 ulps, where truncation and
     /// flooring part ways if anywhere) and a sweep of the values between.
