@@ -301,6 +301,12 @@ impl LinearImage {
     }
 }
 
+/// Opaque grey texels of single-channel values (each value in R, G and B, alpha 1): how
+/// scalar atlases (height, weight, masks) go through the colour encoders.
+pub fn grey_texels(values: &[f32]) -> Vec<Vec4> {
+    values.iter().map(|&v| Vec4::new(v, v, v, 1.0)).collect()
+}
+
 /// `x.floor()` for the finite values of pixel coordinates (|x| < 2³¹), without the libm
 /// call that `floor` is on x86-64 before SSE4.1: truncation, one step down for negative
 /// fractions. Every bilinear tap of the bake computes two (it was 2% of the bake).

@@ -627,12 +627,7 @@ pub fn check_outputs(outputs: &[PathBuf], inputs: &[PathBuf]) -> Result<()> {
 fn exr_files(dir: &Path, material: &str, baked: &Baked) -> Result<Vec<(PathBuf, Vec<u8>)>> {
     let res = baked.resolution;
     let material = file_safe(material);
-    let grey = |values: &[f32]| -> Vec<glam::Vec4> {
-        values
-            .iter()
-            .map(|&h| glam::Vec4::new(h, h, h, 1.0))
-            .collect()
-    };
+    let grey = crate::imaging::grey_texels;
     let mut jobs: Vec<(String, SideFile)> = Vec::new();
     for level in &baked.levels {
         let stem = format!("{material}_shade_{:.3}", level.shade);

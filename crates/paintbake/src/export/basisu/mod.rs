@@ -327,8 +327,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
         }
         levels
     };
-    let grey =
-        |values: &[f32]| -> Vec<Vec4> { values.iter().map(|&v| Vec4::new(v, v, v, 1.0)).collect() };
+    let grey = crate::imaging::grey_texels;
     let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
     let surface = bake.texels.presence();
     let mut jobs = Vec::new();
