@@ -13,8 +13,8 @@ use paintbake::mesh::Mesh;
 use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
 use paintbake::render::{RenderSettings, render_asset};
 use paintbake::scene::{
-    AtlasSection, CameraSpec, LightSpec, LightType, PaintingKind, PaintingSpec, SceneFile,
-    ShadeSpec, ShadingSection, UvSource,
+    AtlasSection, CameraSpec, LightSpec, LightType, PaintingSpec, SceneFile, ShadeSpec,
+    ShadingSection, UvSource,
 };
 use paintbake::visibility::SceneBvh;
 
@@ -145,27 +145,15 @@ fn bake_quad(name: &str, with_bump: bool) -> PathBuf {
             ..Default::default()
         },
         paintings: vec![PaintingSpec {
-            name: "front".into(),
-            kind: PaintingKind::Base,
-            layer: 0,
-            camera: front_camera(),
-            shades: vec![
-                ShadeSpec {
-                    value: 0.0,
-                    image: "dark.png".into(),
-                },
-                ShadeSpec {
-                    value: 1.0,
-                    image: "lit.png".into(),
-                },
-            ],
-            mask: None,
             bump: with_bump.then(|| "bump.exr".to_string()),
-            shininess: None,
-            cutoff: None,
-            falloff: None,
-            mips: Vec::new(),
-            occlusion: true,
+            ..PaintingSpec::base(
+                "front",
+                front_camera(),
+                vec![
+                    ShadeSpec::new(0.0, "dark.png"),
+                    ShadeSpec::new(1.0, "lit.png"),
+                ],
+            )
         }],
         lights: vec![LightSpec {
             kind: LightType::Directional,

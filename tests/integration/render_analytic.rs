@@ -14,8 +14,8 @@ use paintbake::imaging::srgb_to_linear;
 use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
 use paintbake::render::{RenderSettings, render_asset};
 use paintbake::scene::{
-    AmbientSpec, AtlasSection, BlendMode, CameraSpec, LightSpec, LightType, PaintingKind,
-    PaintingSpec, SceneFile, ShadeSpec, ShadingSection, UvSource,
+    AmbientSpec, AtlasSection, BlendMode, CameraSpec, LightSpec, LightType, PaintingSpec,
+    SceneFile, ShadeSpec, ShadingSection, UvSource,
 };
 use paintbake::shading::{Light, Lighting};
 use paintbake::visibility::SceneBvh;
@@ -57,33 +57,15 @@ fn bake_shiny_sphere(
     let paintings = axis_views(2.5)
         .into_iter()
         .map(|v| PaintingSpec {
-            name: v.name.into(),
-            kind: PaintingKind::Base,
-            layer: 0,
-            camera: CameraSpec {
-                eye: v.eye.to_array(),
-                at: v.at.to_array(),
-                up: v.up.to_array(),
-                fov_y_deg: Some(30.0),
-                ortho_height: None,
-            },
-            shades: vec![
-                ShadeSpec {
-                    value: 0.0,
-                    image: "dark.png".into(),
-                },
-                ShadeSpec {
-                    value: 1.0,
-                    image: "lit.png".into(),
-                },
-            ],
-            mask: None,
-            bump: None,
             shininess: shininess.map(|_| "shiny.png".to_string()),
-            cutoff: None,
-            falloff: None,
-            mips: Vec::new(),
-            occlusion: true,
+            ..PaintingSpec::base(
+                v.name,
+                CameraSpec::perspective(v.eye.to_array(), v.at.to_array(), v.up.to_array(), 30.0),
+                vec![
+                    ShadeSpec::new(0.0, "dark.png"),
+                    ShadeSpec::new(1.0, "lit.png"),
+                ],
+            )
         })
         .collect();
     let scene = SceneFile {

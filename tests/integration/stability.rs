@@ -26,8 +26,7 @@ use paintbake::painting::PaintingImages;
 use paintbake::pipeline::{JobOptions, Outcome, Quiet, bake_scene, views_of};
 use paintbake::render::{RenderSettings, render_asset, render_view};
 use paintbake::scene::{
-    AtlasSection, CameraSpec, PaintingKind, PaintingSpec, Scene, SceneFile, ShadeSpec,
-    ShadingSection, UvSource,
+    AtlasSection, CameraSpec, PaintingSpec, Scene, SceneFile, ShadeSpec, ShadingSection, UvSource,
 };
 use paintbake::shading::Lighting;
 use paintbake::visibility::{BvhPreset, RAY_EPSILON, SceneBvh, View, seen_texels};
@@ -268,31 +267,18 @@ fn write_scene(
             let file = format!("{}_{label}.png", v.name);
             let png = encode_png_srgb(&image.pixels, painting_size, painting_size).unwrap();
             std::fs::write(dir.join(&file), png).unwrap();
-            shades.push(ShadeSpec {
-                value: shade,
-                image: file,
-            });
+            shades.push(ShadeSpec::new(shade, file));
         }
-        paintings.push(PaintingSpec {
-            name: v.name.clone(),
-            kind: PaintingKind::Base,
-            layer: 0,
-            camera: CameraSpec {
-                eye: v.eye.to_array(),
-                at: v.at.to_array(),
-                up: view.camera.up.to_array(),
-                fov_y_deg: Some(FOV_DEG),
-                ortho_height: None,
-            },
+        paintings.push(PaintingSpec::base(
+            v.name.clone(),
+            CameraSpec::perspective(
+                v.eye.to_array(),
+                v.at.to_array(),
+                view.camera.up.to_array(),
+                FOV_DEG,
+            ),
             shades,
-            mask: None,
-            bump: None,
-            shininess: None,
-            cutoff: None,
-            falloff: None,
-            mips: Vec::new(),
-            occlusion: true,
-        });
+        ));
     }
     let scene = SceneFile {
         mesh: "mesh.glb".into(),

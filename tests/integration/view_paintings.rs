@@ -37,13 +37,6 @@ fn linear(c: [u8; 3]) -> Vec3 {
     Vec3::from(c.map(|v| srgb_to_linear(v as f32 / 255.0)))
 }
 
-fn shade(value: f32, image: &str) -> ShadeSpec {
-    ShadeSpec {
-        value,
-        image: image.into(),
-    }
-}
-
 /// Bakes the two-shade sphere, with the uniform view painting from +X when `with_view`.
 fn bake(name: &str, with_view: bool) -> PathBuf {
     let dir = scratch_dir(name);
@@ -61,25 +54,15 @@ fn bake(name: &str, with_view: bool) -> PathBuf {
     image::GrayImage::from_pixel(128, 128, image::Luma([255]))
         .save(dir.join("white.png"))
         .unwrap();
-    let base = |name: &str, eye: Vec3, up: Vec3| PaintingSpec {
-        name: name.into(),
-        kind: PaintingKind::Base,
-        layer: 0,
-        camera: CameraSpec {
-            eye: eye.to_array(),
-            at: [0.0; 3],
-            up: up.to_array(),
-            fov_y_deg: Some(30.0),
-            ortho_height: None,
-        },
-        shades: vec![shade(0.0, "dark.png"), shade(1.0, "lit.png")],
-        mask: None,
-        bump: None,
-        shininess: None,
-        cutoff: None,
-        falloff: None,
-        mips: Vec::new(),
-        occlusion: true,
+    let base = |name: &str, eye: Vec3, up: Vec3| {
+        PaintingSpec::base(
+            name,
+            CameraSpec::perspective(eye.to_array(), [0.0; 3], up.to_array(), 30.0),
+            vec![
+                ShadeSpec::new(0.0, "dark.png"),
+                ShadeSpec::new(1.0, "lit.png"),
+            ],
+        )
     };
     let mut paintings: Vec<PaintingSpec> = axis_views(2.5)
         .into_iter()
@@ -88,7 +71,7 @@ fn bake(name: &str, with_view: bool) -> PathBuf {
     if with_view {
         paintings.push(PaintingSpec {
             kind: PaintingKind::View,
-            shades: vec![shade(1.0, "view.png")],
+            shades: vec![ShadeSpec::new(1.0, "view.png")],
             mask: Some("white.png".into()),
             cutoff: Some(CUTOFF),
             falloff: Some(FALLOFF),

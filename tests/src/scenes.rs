@@ -7,8 +7,7 @@ use paintbake::demo::{DemoOptions, write_demo};
 use paintbake::export::mesh_glb;
 use paintbake::mesh::Mesh;
 use paintbake::scene::{
-    AtlasSection, CameraSpec, PaintingKind, PaintingSpec, SceneFile, ShadeSpec, ShadingSection,
-    UvSource,
+    AtlasSection, CameraSpec, PaintingSpec, SceneFile, ShadeSpec, ShadingSection, UvSource,
 };
 
 /// A one-quad plane facing +Z with its own UVs: the smallest mesh the bake accepts with
@@ -44,35 +43,14 @@ pub fn plane_spec() -> SceneFile {
             materials: None,
         },
         shading: ShadingSection::default(),
-        paintings: vec![PaintingSpec {
-            name: "front".into(),
-            kind: PaintingKind::Base,
-            layer: 0,
-            camera: CameraSpec {
-                eye: [0.0, 0.0, 2.5],
-                at: [0.0, 0.0, 0.0],
-                up: [0.0, 1.0, 0.0],
-                fov_y_deg: Some(30.0),
-                ortho_height: None,
-            },
-            shades: vec![
-                ShadeSpec {
-                    value: 0.0,
-                    image: "dark.png".into(),
-                },
-                ShadeSpec {
-                    value: 1.0,
-                    image: "lit.png".into(),
-                },
+        paintings: vec![PaintingSpec::base(
+            "front",
+            CameraSpec::perspective([0.0, 0.0, 2.5], [0.0; 3], [0.0, 1.0, 0.0], 30.0),
+            vec![
+                ShadeSpec::new(0.0, "dark.png"),
+                ShadeSpec::new(1.0, "lit.png"),
             ],
-            mask: None,
-            bump: None,
-            shininess: None,
-            cutoff: None,
-            falloff: None,
-            mips: Vec::new(),
-            occlusion: true,
-        }],
+        )],
         lights: Vec::new(),
         ambient: None,
     }

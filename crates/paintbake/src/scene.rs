@@ -135,6 +135,28 @@ pub struct ShadeSpec {
     pub image: String,
 }
 
+impl CameraSpec {
+    /// A perspective camera with vertical field of view `fov_y_deg`.
+    pub fn perspective(eye: [f32; 3], at: [f32; 3], up: [f32; 3], fov_y_deg: f32) -> Self {
+        CameraSpec {
+            eye,
+            at,
+            up,
+            fov_y_deg: Some(fov_y_deg),
+            ortho_height: None,
+        }
+    }
+}
+
+impl ShadeSpec {
+    pub fn new(value: f32, image: impl Into<String>) -> Self {
+        ShadeSpec {
+            value,
+            image: image.into(),
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MipSpec {
@@ -168,6 +190,29 @@ pub struct PaintingSpec {
     /// Whether other faces occlude this painting (the paper's plants turn it off).
     #[serde(default = "default_true")]
     pub occlusion: bool,
+}
+
+impl PaintingSpec {
+    /// A layer-0 base-coat painting with the scene file's defaults for everything else
+    /// (the automatic mask, occlusion on, no bump, shininess or hand-painted levels):
+    /// what a scene file gets from `name`, `camera` and `shades` alone. Other paintings
+    /// start from it with struct update syntax.
+    pub fn base(name: impl Into<String>, camera: CameraSpec, shades: Vec<ShadeSpec>) -> Self {
+        PaintingSpec {
+            name: name.into(),
+            kind: PaintingKind::Base,
+            layer: 0,
+            camera,
+            shades,
+            mask: None,
+            bump: None,
+            shininess: None,
+            cutoff: None,
+            falloff: None,
+            mips: Vec::new(),
+            occlusion: default_true(),
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

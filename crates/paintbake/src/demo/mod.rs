@@ -107,6 +107,16 @@ pub struct DemoView {
 }
 
 impl DemoView {
+    /// This camera as a scene file writes it.
+    pub fn camera_spec(&self) -> crate::scene::CameraSpec {
+        crate::scene::CameraSpec::perspective(
+            self.eye.to_array(),
+            self.at.to_array(),
+            self.up.to_array(),
+            DEMO_FOV_DEG,
+        )
+    }
+
     /// The view of a square `size`² painting from this camera.
     pub fn view(&self, size: u32) -> View {
         let camera = Camera::new(

@@ -13,8 +13,8 @@ use crate::io::write_all_atomic;
 use crate::mesh::Mesh;
 use crate::render::{render_hits, view_hits};
 use crate::scene::{
-    AtlasSection, CameraSpec, MipSpec, PaintingKind, PaintingSpec, SceneFile, ShadeSpec,
-    ShadingSection, UvSource,
+    AtlasSection, MipSpec, PaintingKind, PaintingSpec, SceneFile, ShadeSpec, ShadingSection,
+    UvSource,
 };
 use crate::visibility::{BvhPreset, SceneBvh, View};
 
@@ -142,10 +142,7 @@ fn painted_scene_files(
         let shades = SHADES
             .iter()
             .zip(&images)
-            .map(|(&value, (file, _))| ShadeSpec {
-                value,
-                image: file.clone(),
-            })
+            .map(|(&value, (file, _))| ShadeSpec::new(value, file.clone()))
             .collect();
         let mips = match options.far_level {
             Some(level) => SHADES
@@ -163,24 +160,9 @@ fn painted_scene_files(
             files.push((dir.join(file), png));
         }
         paintings.push(PaintingSpec {
-            name: v.name.to_string(),
-            kind: PaintingKind::Base,
             layer: v.layer,
-            camera: CameraSpec {
-                eye: v.eye.to_array(),
-                at: v.at.to_array(),
-                up: v.up.to_array(),
-                fov_y_deg: Some(DEMO_FOV_DEG),
-                ortho_height: None,
-            },
-            shades,
-            mask: None,
-            bump: None,
-            shininess: None,
-            cutoff: None,
-            falloff: None,
             mips,
-            occlusion: true,
+            ..PaintingSpec::base(v.name, v.camera_spec(), shades)
         });
     }
     if options.side_pattern {
@@ -264,30 +246,14 @@ fn side_pattern_painting(
             file.clone(),
             encode_png_srgb_with(&image.pixels, size, size, PngCompression::Fast)?,
         ));
-        shades.push(ShadeSpec {
-            value: shade,
-            image: file,
-        });
+        shades.push(ShadeSpec::new(shade, file));
     }
     let painting = PaintingSpec {
-        name: v.name.to_string(),
         kind: PaintingKind::View,
-        layer: 0,
-        camera: CameraSpec {
-            eye: v.eye.to_array(),
-            at: v.at.to_array(),
-            up: v.up.to_array(),
-            fov_y_deg: Some(DEMO_FOV_DEG),
-            ortho_height: None,
-        },
-        shades,
         mask: Some(format!("{}_mask.png", v.name)),
-        bump: None,
-        shininess: None,
         cutoff: Some(0.9),
         falloff: Some(4.0),
-        mips: Vec::new(),
-        occlusion: true,
+        ..PaintingSpec::base(v.name, v.camera_spec(), shades)
     };
     Ok((painting, files))
 }

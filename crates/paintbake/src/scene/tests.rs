@@ -254,3 +254,30 @@ fn every_validated_light_direction_normalises_to_a_unit_vector() {
         );
     }
 }
+
+/// `PaintingSpec::base` is what a scene file says with a painting's name, camera and
+/// shades alone: its defaults are the parser's.
+#[test]
+fn a_base_painting_spec_has_the_scene_files_defaults() {
+    let text = r#"
+mesh = "mesh.glb"
+
+[atlas]
+uv = "existing"
+
+[[painting]]
+name = "front"
+camera = { eye = [0.0, 0.0, 2.5], at = [0.0, 0.0, 0.0], up = [0.0, 1.0, 0.0], fov_y_deg = 30.0 }
+shades = [{ value = 0.0, image = "dark.png" }, { value = 1.0, image = "lit.png" }]
+"#;
+    let parsed = SceneFile::parse(text, Path::new("scene.toml")).expect("the scene parses");
+    let built = PaintingSpec::base(
+        "front",
+        CameraSpec::perspective([0.0, 0.0, 2.5], [0.0; 3], [0.0, 1.0, 0.0], 30.0),
+        vec![
+            ShadeSpec::new(0.0, "dark.png"),
+            ShadeSpec::new(1.0, "lit.png"),
+        ],
+    );
+    assert_eq!(parsed.paintings, vec![built]);
+}

@@ -12,8 +12,7 @@ use crate::error::{Error, Result};
 use crate::io::write_all_atomic;
 use crate::pipeline::Progress;
 use crate::scene::{
-    AtlasSection, CameraSpec, PaintingKind, PaintingSpec, Scene, SceneFile, ShadeSpec,
-    ShadingSection, UvSource,
+    AtlasSection, CameraSpec, PaintingSpec, Scene, SceneFile, ShadeSpec, ShadingSection, UvSource,
 };
 use crate::visibility::{BvhPreset, SceneBvh};
 
@@ -402,30 +401,22 @@ pub fn painting_spec(view: &ChosenView, shades: &[f32], occlusion: bool) -> Pain
     let mut values = shades.to_vec();
     values.sort_by(f32::total_cmp);
     PaintingSpec {
-        name: view.name.clone(),
-        kind: PaintingKind::Base,
         layer: view.layer,
-        camera: CameraSpec {
-            eye: round_vec(view.camera.eye),
-            at: round_vec(view.camera.at),
-            up: round_vec(view.camera.up),
-            fov_y_deg: Some(view.fov_y_deg),
-            ortho_height: None,
-        },
-        shades: values
-            .iter()
-            .map(|&value| ShadeSpec {
-                value,
-                image: shade_file(&view.name, value),
-            })
-            .collect(),
         mask: Some(mask_file(&view.name)),
-        bump: None,
-        shininess: None,
-        cutoff: None,
-        falloff: None,
-        mips: Vec::new(),
         occlusion,
+        ..PaintingSpec::base(
+            view.name.clone(),
+            CameraSpec::perspective(
+                round_vec(view.camera.eye),
+                round_vec(view.camera.at),
+                round_vec(view.camera.up),
+                view.fov_y_deg,
+            ),
+            values
+                .iter()
+                .map(|&value| ShadeSpec::new(value, shade_file(&view.name, value)))
+                .collect(),
+        )
     }
 }
 
