@@ -218,10 +218,10 @@ impl LinearImage {
                      blending such values overflows to infinity"
                 )));
             }
-            pixels.extend(rgba.pixels().map(|p| {
-                let a = p[3].clamp(0.0, 1.0);
-                Vec4::new(p[0] * a, p[1] * a, p[2] * a, a)
-            }));
+            pixels.extend(
+                rgba.pixels()
+                    .map(|p| premultiplied([p[0], p[1], p[2]], p[3].clamp(0.0, 1.0))),
+            );
         } else if decoded.color().bytes_per_pixel() == decoded.color().channel_count() {
             // 8-bit images read straight through the table; widening them to 16 bits
             // first, as below, was a second copy of every image. The pixels are the same
@@ -235,7 +235,7 @@ impl LinearImage {
                     Encoding::Linear => v as f32 / 255.0,
                     Encoding::Srgb => table[v as usize],
                 };
-                Vec4::new(channel(p[0]) * a, channel(p[1]) * a, channel(p[2]) * a, a)
+                premultiplied([channel(p[0]), channel(p[1]), channel(p[2])], a)
             }));
         } else {
             let table = srgb8_table();
@@ -248,7 +248,7 @@ impl LinearImage {
                     Encoding::Srgb if v.is_multiple_of(257) => table[(v / 257) as usize],
                     Encoding::Srgb => srgb_to_linear(v as f32 / 65535.0),
                 };
-                Vec4::new(channel(p[0]) * a, channel(p[1]) * a, channel(p[2]) * a, a)
+                premultiplied([channel(p[0]), channel(p[1]), channel(p[2])], a)
             }));
         }
         Ok(LinearImage {
@@ -299,6 +299,13 @@ impl LinearImage {
     pub fn straight(&self, x: u32, y: u32) -> (glam::Vec3, f32) {
         unpremultiply(self.get(x, y))
     }
+}
+
+/// A straight colour and its alpha as a premultiplied pixel: what every decoded format
+/// becomes.
+#[inline]
+fn premultiplied(rgb: [f32; 3], alpha: f32) -> Vec4 {
+    Vec4::new(rgb[0] * alpha, rgb[1] * alpha, rgb[2] * alpha, alpha)
 }
 
 /// Opaque grey texels of single-channel values (each value in R, G and B, alpha 1): how
