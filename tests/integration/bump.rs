@@ -10,7 +10,6 @@ use paintbake::asset::BakedAsset;
 use paintbake::camera::{Camera, Projection};
 use paintbake::export::mesh_glb;
 use paintbake::mesh::Mesh;
-use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
 use paintbake::render::{RenderSettings, render_asset};
 use paintbake::scene::{
     AtlasSection, CameraSpec, LightSpec, LightType, PaintingSpec, SceneFile, ShadeSpec,
@@ -19,6 +18,7 @@ use paintbake::scene::{
 use paintbake::visibility::SceneBvh;
 
 use paintbake_tests::paths::scratch_dir;
+use paintbake_tests::scenes::bake_default;
 use paintbake_tests::validator::validate_gltf;
 
 /// Pixels of the painting images (square, covering the unit quad exactly).
@@ -169,13 +169,7 @@ fn bake_quad(name: &str, with_bump: bool) -> PathBuf {
     };
     std::fs::write(dir.join("scene.toml"), scene.to_toml()).unwrap();
     let out = dir.join("quad.glb");
-    bake_scene(
-        &dir.join("scene.toml"),
-        &out,
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .expect("the quad bakes");
+    bake_default(&dir.join("scene.toml"), &out).expect("the quad bakes");
     out
 }
 
@@ -299,7 +293,7 @@ fn bad_bump_input_names_the_field_and_writes_nothing() {
         let scene = dir.join(format!("{case}.toml"));
         std::fs::write(&scene, text).unwrap();
         let out = dir.join(format!("{case}.glb"));
-        let Err(error) = bake_scene(&scene, &out, &JobOptions::default(), &Quiet) else {
+        let Err(error) = bake_default(&scene, &out) else {
             panic!("{case}: the scene must be refused");
         };
         let error = error.to_string();

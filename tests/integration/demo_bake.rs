@@ -11,6 +11,7 @@ use paintbake::pipeline::{JobOptions, Outcome, Quiet, bake_scene, views_of};
 use paintbake::scene::Scene;
 
 use paintbake_tests::paths::scratch_dir;
+use paintbake_tests::scenes::bake_default;
 use paintbake_tests::validator::validate_gltf;
 
 struct Baked {
@@ -189,7 +190,7 @@ fn the_gltf_form_is_valid_too() {
     let b = baked();
     let out = b.dir.join("gltf_form/vase.gltf");
     let scene = b.dir.join("scene.toml");
-    bake_scene(&scene, &out, &JobOptions::default(), &Quiet).expect("the .gltf form bakes");
+    bake_default(&scene, &out).expect("the .gltf form bakes");
     validate_gltf(&out).assert_clean();
     let (document, _, images) = gltf::import(&out).expect("the .gltf reads back");
     assert_eq!(images.len(), document.textures().count());

@@ -17,7 +17,7 @@ use paintbake::diff::{
 use paintbake::document::Document;
 use paintbake::imaging::linear_to_srgb8;
 use paintbake::mesh::gltf_load;
-use paintbake::pipeline::{JobOptions, Outcome as BakeOutcome, Quiet, bake_scene, views_of};
+use paintbake::pipeline::{Outcome as BakeOutcome, Quiet, views_of};
 use paintbake::render::{PixelHit, view_hits};
 use paintbake::scene::Scene;
 use paintbake::visibility::SceneBvh;
@@ -26,6 +26,7 @@ use paintbake::workflow::{InitOptions, init};
 use serde_json::Value;
 
 use paintbake_tests::paths::{scratch_dir, workspace_root};
+use paintbake_tests::scenes::bake_default;
 
 const SIZE: u32 = 128;
 /// The shade level whose painting is shifted, and the shift in 8-bit sRGB steps.
@@ -129,8 +130,7 @@ fn bake(case: &str, shift: Option<Shift>) -> Bake {
         }
     }
     let output = dir.join("baked.glb");
-    let outcome = bake_scene(&scene_path, &output, &JobOptions::default(), &Quiet)
-        .expect("the character bakes");
+    let outcome = bake_default(&scene_path, &output).expect("the character bakes");
     Bake { output, outcome }
 }
 

@@ -14,10 +14,11 @@ use base64::Engine as _;
 use paintbake::atlas::AtlasSource;
 use paintbake::document::Document;
 use paintbake::mesh::gltf_load;
-use paintbake::pipeline::{JobOptions, Outcome, Quiet, bake_scene};
+use paintbake::pipeline::Outcome;
 use serde_json::{Value, json};
 
 use paintbake_tests::paths::scratch_dir;
+use paintbake_tests::scenes::bake_default;
 use paintbake_tests::validator::validate_gltf;
 
 /// A unit quad facing +Z at z = 0 from (-0.5,-0.5) to (0.5,0.5): positions, normals, UVs.
@@ -132,8 +133,7 @@ shades = [ {{ value = 0.0, image = "dark.png" }}, {{ value = 1.0, image = "lit.p
 }
 
 fn bake(dir: &Path, scene: &Path) -> Outcome {
-    bake_scene(scene, &dir.join("out.glb"), &JobOptions::default(), &Quiet)
-        .unwrap_or_else(|e| panic!("{}: {e}", scene.display()))
+    bake_default(scene, &dir.join("out.glb")).unwrap_or_else(|e| panic!("{}: {e}", scene.display()))
 }
 
 #[test]
@@ -338,13 +338,7 @@ fn gltf_with_external_and_data_uri_files_loads_and_bakes_to_both_layouts() {
     }
     // As .gltf + files into another folder, the artist's image file travels with it.
     let elsewhere = dir.join("elsewhere");
-    bake_scene(
-        &scene,
-        &elsewhere.join("baked.gltf"),
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .unwrap();
+    bake_default(&scene, &elsewhere.join("baked.gltf")).unwrap();
     assert!(elsewhere.join("side/albedo.png").is_file());
     assert!(elsewhere.join("baked.bin").is_file());
     assert!(elsewhere.join("baked_paint_lit.png").is_file());
@@ -419,7 +413,7 @@ fn decide(
     }
     write_glb(&dir.join("mesh.glb"), json, &bin);
     let scene = write_scene(&dir, "mesh.glb", uv, "");
-    match bake_scene(&scene, &dir.join("out.glb"), &JobOptions::default(), &Quiet) {
+    match bake_default(&scene, &dir.join("out.glb")) {
         Ok(outcome) => {
             let m = outcome.report.atlas.materials[0].clone();
             println!(

@@ -3,10 +3,10 @@
 
 use paintbake::demo::{DemoOptions, DemoView, write_painted_scene};
 use paintbake::mesh::Mesh;
-use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
 use paintbake::scene::UvSource;
 
 use paintbake_tests::paths::scratch_dir;
+use paintbake_tests::scenes::bake_default;
 use paintbake_tests::validator::validate_gltf;
 
 fn uv_sphere() -> Mesh {
@@ -29,7 +29,7 @@ fn existing_uvs_are_baked_into_unchanged() {
     let scene =
         write_painted_scene(&dir, &mesh, &six_views(), &options, UvSource::Existing).unwrap();
     let out = dir.join("sphere.glb");
-    let outcome = bake_scene(&scene, &out, &JobOptions::default(), &Quiet).expect("bakes");
+    let outcome = bake_default(&scene, &out).expect("bakes");
     assert_eq!(
         outcome.report.atlas.materials[0].source,
         paintbake::atlas::AtlasSource::Existing
@@ -68,13 +68,7 @@ fn existing_uvs_are_baked_into_unchanged() {
         .unwrap()
         .replace("uv = \"existing\"", "uv = \"auto\"");
     std::fs::write(&scene, auto).unwrap();
-    let outcome = bake_scene(
-        &scene,
-        &dir.join("auto.glb"),
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .unwrap();
+    let outcome = bake_default(&scene, &dir.join("auto.glb")).unwrap();
     assert_eq!(
         outcome.report.atlas.materials[0].source,
         paintbake::atlas::AtlasSource::Existing
@@ -92,13 +86,7 @@ fn meshes_without_uvs_get_xatlas_and_existing_is_refused() {
         ..Default::default()
     };
     let scene = write_painted_scene(&dir, &mesh, &six_views(), &options, UvSource::Auto).unwrap();
-    let outcome = bake_scene(
-        &scene,
-        &dir.join("auto.glb"),
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .unwrap();
+    let outcome = bake_default(&scene, &dir.join("auto.glb")).unwrap();
     assert_eq!(
         outcome.report.atlas.materials[0].source,
         paintbake::atlas::AtlasSource::Xatlas
@@ -109,14 +97,9 @@ fn meshes_without_uvs_get_xatlas_and_existing_is_refused() {
         .unwrap()
         .replace("uv = \"auto\"", "uv = \"existing\"");
     std::fs::write(&scene, existing).unwrap();
-    let error = bake_scene(
-        &scene,
-        &dir.join("existing.glb"),
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .err()
-    .expect("existing UVs are required");
+    let error = bake_default(&scene, &dir.join("existing.glb"))
+        .err()
+        .expect("existing UVs are required");
     assert!(
         error.to_string().contains("TEXCOORD_0 is missing"),
         "{error}"

@@ -3,11 +3,12 @@
 //! most views and whose layer-1 views peel them.
 
 use paintbake::demo::{DemoOptions, write_demo};
-use paintbake::pipeline::{JobOptions, Quiet, bake_scene, views_of};
+use paintbake::pipeline::views_of;
 use paintbake::scene::Scene;
 use paintbake::visibility::{ViewVisibility, VisibilityMethod};
 
 use paintbake_tests::paths::scratch_dir;
+use paintbake_tests::scenes::bake_default;
 
 #[test]
 fn the_depth_prepass_agrees_with_ray_casts() {
@@ -18,13 +19,7 @@ fn the_depth_prepass_agrees_with_ray_casts() {
         ..DemoOptions::small()
     };
     let scene_path = write_demo(&dir, &options).unwrap();
-    let outcome = bake_scene(
-        &scene_path,
-        &dir.join("vase.glb"),
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .unwrap();
+    let outcome = bake_default(&scene_path, &dir.join("vase.glb")).unwrap();
     let scene = Scene::load(&scene_path).unwrap();
     let views = views_of(&scene).unwrap();
     let geometry = outcome.mesh.world();

@@ -11,9 +11,9 @@ use std::path::PathBuf;
 
 use paintbake::demo::{DemoOptions, write_demo};
 use paintbake::diff::{DiffOptions, diff_files};
-use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
 
 use paintbake_tests::paths::{scratch_dir, workspace_root};
+use paintbake_tests::scenes::bake_default;
 
 /// The golden scene: the demo vase at 96² paintings and a 128² atlas, with its far level
 /// and side pattern, so every kind of atlas (shade levels, custom mips, view paintings,
@@ -36,7 +36,7 @@ fn the_bake_matches_its_golden_atlases() {
     let dir = scratch_dir("regress");
     let scene = write_demo(&dir, &golden_options()).expect("the golden scene is written");
     let baked = dir.join("vase.glb");
-    bake_scene(&scene, &baked, &JobOptions::default(), &Quiet).expect("the golden scene bakes");
+    bake_default(&scene, &baked).expect("the golden scene bakes");
     let golden = golden_path();
     if std::env::var_os("UPDATE_EXPECT").is_some() {
         std::fs::create_dir_all(golden.parent().unwrap()).unwrap();
@@ -72,13 +72,7 @@ fn the_bake_matches_its_golden_atlases() {
         },
     )
     .unwrap();
-    bake_scene(
-        &scene,
-        &other.join("vase.glb"),
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .unwrap();
+    bake_default(&scene, &other.join("vase.glb")).unwrap();
     let changed = diff_files(&golden, &other.join("vase.glb"), &options).unwrap();
     assert!(
         !changed.passed(),

@@ -11,7 +11,6 @@ use paintbake::camera::{Camera, Projection};
 use paintbake::demo::{axis_views, uv_sphere};
 use paintbake::export::mesh_glb;
 use paintbake::imaging::srgb_to_linear;
-use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
 use paintbake::render::{RenderSettings, render_asset};
 use paintbake::scene::{
     AmbientSpec, AtlasSection, BlendMode, CameraSpec, LightSpec, LightType, PaintingSpec,
@@ -21,6 +20,7 @@ use paintbake::shading::{Light, Lighting};
 use paintbake::visibility::SceneBvh;
 
 use paintbake_tests::paths::scratch_dir;
+use paintbake_tests::scenes::bake_default;
 use paintbake_tests::validator::validate_gltf;
 
 const DARK: [u8; 3] = [30, 60, 120];
@@ -88,13 +88,7 @@ fn bake_shiny_sphere(
     };
     std::fs::write(dir.join("scene.toml"), scene.to_toml()).unwrap();
     let out = dir.join("sphere.glb");
-    bake_scene(
-        &dir.join("scene.toml"),
-        &out,
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .expect("the sphere bakes");
+    bake_default(&dir.join("scene.toml"), &out).expect("the sphere bakes");
     out
 }
 

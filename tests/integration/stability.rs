@@ -23,7 +23,7 @@ use paintbake::imaging::{Encoding, LinearImage};
 use paintbake::mesh::Mesh;
 use paintbake::mesh::gltf_load;
 use paintbake::painting::PaintingImages;
-use paintbake::pipeline::{JobOptions, Outcome, Quiet, bake_scene, views_of};
+use paintbake::pipeline::{Outcome, views_of};
 use paintbake::render::{RenderSettings, render_asset, render_view};
 use paintbake::scene::{
     AtlasSection, CameraSpec, PaintingSpec, Scene, SceneFile, ShadeSpec, ShadingSection, UvSource,
@@ -33,6 +33,7 @@ use paintbake::visibility::{BvhPreset, RAY_EPSILON, SceneBvh, View, seen_texels}
 
 use paintbake_tests::paths::{scratch_dir, workspace_root};
 use paintbake_tests::png::png_claiming;
+use paintbake_tests::scenes::bake_default;
 
 /// Vertical field of view of every painting camera in these tests, degrees.
 const FOV_DEG: f32 = 30.0;
@@ -314,7 +315,7 @@ struct Measured {
 /// Bakes a scene written by [`write_scene`] and measures it against the truth.
 fn bake_and_measure(scene: &Path) -> Measured {
     let out = scene.with_file_name("out.glb");
-    let outcome = bake_scene(scene, &out, &JobOptions::default(), &Quiet).expect("the scene bakes");
+    let outcome = bake_default(scene, &out).expect("the scene bakes");
     assert!(out.is_file(), "no output written");
     let views = views_of(&Scene::load(scene).unwrap()).unwrap();
     let geometry = outcome.mesh.world();
@@ -1014,7 +1015,7 @@ fn camera_inside_the_mesh_is_reported_not_fatal() {
         let dir = scratch_dir(&format!("stability_inside_{}", case.replace(' ', "_")));
         let scene = write_scene(&dir, &mesh, &views, 64, 64, UvSource::Existing);
         let out = dir.join("out.glb");
-        let outcome = bake_scene(&scene, &out, &JobOptions::default(), &Quiet)
+        let outcome = bake_default(&scene, &out)
             .unwrap_or_else(|e| panic!("{case}: the bake must complete: {e}"));
         let texels: Vec<(String, usize)> = outcome
             .report
@@ -1076,7 +1077,7 @@ const SOME_ZEROS_ZLIB: [u8; 16] = [
 /// written. Returns the message.
 fn assert_refused(scene: &Path, needles: &[&str]) -> String {
     let out = scene.with_file_name("refused.glb");
-    let error = match bake_scene(scene, &out, &JobOptions::default(), &Quiet) {
+    let error = match bake_default(scene, &out) {
         Ok(_) => panic!("{} was baked but must be refused", scene.display()),
         Err(e) => e.to_string(),
     };
@@ -1119,8 +1120,7 @@ fn huge_images_are_refused_or_baked() {
             .save(dir.join(file))
             .unwrap();
     }
-    let outcome = bake_scene(&scene, &dir.join("out.glb"), &JobOptions::default(), &Quiet)
-        .expect("a large valid image bakes");
+    let outcome = bake_default(&scene, &dir.join("out.glb")).expect("a large valid image bakes");
     println!(
         "huge valid {w}x{h}: {} texels painted, coverage {:.4}, warnings {:?}",
         outcome.report.bake.paintings[0].texels,
@@ -1143,8 +1143,7 @@ fn tiny_images_bake_and_cover_nothing_they_cannot_see() {
             .save(dir.join(file))
             .unwrap();
     }
-    let outcome = bake_scene(&scene, &dir.join("out.glb"), &JobOptions::default(), &Quiet)
-        .expect("a 1x1 painting bakes");
+    let outcome = bake_default(&scene, &dir.join("out.glb")).expect("a 1x1 painting bakes");
     let painted = outcome.report.bake.paintings[0].texels;
     println!(
         "tiny 1x1: {painted} texels painted of {}, warnings {:?}",
@@ -1221,13 +1220,7 @@ fn nan_and_infinite_pixels_are_refused() {
     }
     // A sane EXR bakes, so the refusals above are about the values alone.
     write_exr(&exr, fill, fill);
-    bake_scene(
-        &scene,
-        &scene.with_file_name("ok.glb"),
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .expect("a finite EXR bakes");
+    bake_default(&scene, &scene.with_file_name("ok.glb")).expect("a finite EXR bakes");
 }
 
 #[test]
@@ -1248,13 +1241,7 @@ fn absurdly_large_finite_pixels_do_not_overflow_the_bake() {
     // HDR values painters do use still bake, and stay finite.
     let hdr = Vec4::new(40.0, 2.0, 0.5, 1.0);
     write_exr(&exr, hdr, hdr);
-    let outcome = bake_scene(
-        &scene,
-        &scene.with_file_name("hdr.glb"),
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .expect("an HDR EXR bakes");
+    let outcome = bake_default(&scene, &scene.with_file_name("hdr.glb")).expect("an HDR EXR bakes");
     let lit = outcome.baked().highest();
     let brightest = lit.texels.iter().map(|v| v.x).fold(0f32, f32::max);
     println!("HDR values: brightest baked red {brightest}");

@@ -11,7 +11,6 @@ use paintbake::camera::{Camera, Projection};
 use paintbake::demo::{axis_views, uv_sphere};
 use paintbake::export::mesh_glb;
 use paintbake::imaging::{LinearImage, srgb_to_linear};
-use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
 use paintbake::render::{RenderSettings, render_asset};
 use paintbake::scene::{
     AmbientSpec, AtlasSection, CameraSpec, LightSpec, LightType, PaintingKind, PaintingSpec,
@@ -21,6 +20,7 @@ use paintbake::shading::view_weight;
 use paintbake::visibility::SceneBvh;
 
 use paintbake_tests::paths::scratch_dir;
+use paintbake_tests::scenes::bake_default;
 use paintbake_tests::validator::validate_gltf;
 
 const DARK: [u8; 3] = [30, 60, 120];
@@ -104,13 +104,7 @@ fn bake(name: &str, with_view: bool) -> PathBuf {
     };
     std::fs::write(dir.join("scene.toml"), scene.to_toml()).unwrap();
     let out = dir.join("sphere.glb");
-    bake_scene(
-        &dir.join("scene.toml"),
-        &out,
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .expect("the sphere bakes");
+    bake_default(&dir.join("scene.toml"), &out).expect("the sphere bakes");
     validate_gltf(&out).assert_clean();
     out
 }
@@ -280,13 +274,8 @@ fn hand_painted_levels_that_skip_levels_are_warned_about() {
         image: "lit_l3_big.png".into(),
     }];
     std::fs::write(dir.join("mips.toml"), scene.to_toml()).unwrap();
-    let outcome = bake_scene(
-        &dir.join("mips.toml"),
-        &dir.join("mips.glb"),
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .expect("the scene bakes");
+    let outcome =
+        bake_default(&dir.join("mips.toml"), &dir.join("mips.glb")).expect("the scene bakes");
     let warnings = outcome.report.warnings.join("\n");
     println!("{warnings}");
     assert!(

@@ -19,7 +19,7 @@ use paintbake::atlas::TexelGeometry;
 use paintbake::demo::{SHADES, surface_colour, vase_mesh};
 use paintbake::imaging::linear_to_srgb8;
 use paintbake::mesh::WorldGeometry;
-use paintbake::pipeline::{JobOptions, Quiet, bake_scene, views_of};
+use paintbake::pipeline::{Quiet, views_of};
 use paintbake::render::render_view;
 use paintbake::scene::Scene;
 use paintbake::visibility::{BvhPreset, SceneBvh, View};
@@ -28,6 +28,7 @@ use paintbake::workflow::{
 };
 
 use paintbake_tests::paths::{copy_dir, scratch_dir};
+use paintbake_tests::scenes::bake_default;
 
 const SEGMENTS: u32 = 48;
 const PAINTING_SIZE: u32 = 384;
@@ -259,7 +260,7 @@ fn an_artist_paints_the_templates_and_the_bake_covers_the_vase() {
 
     let start = Instant::now();
     let out = dir.join("baked.glb");
-    let outcome = bake_scene(&scene_path, &out, &JobOptions::default(), &Quiet).unwrap();
+    let outcome = bake_default(&scene_path, &out).unwrap();
     println!("bake: {:.2} s", start.elapsed().as_secs_f64());
     assert!(
         outcome.report.atlas.materials[0].cached,
@@ -792,13 +793,7 @@ fn init_paint_bake(
     for (i, view) in views.iter().enumerate() {
         paint(&dir, &scene, &g, view, i, Paint::All);
     }
-    let outcome = bake_scene(
-        &init.scene,
-        &dir.join("out.glb"),
-        &JobOptions::default(),
-        &Quiet,
-    )
-    .expect("the painted scene bakes");
+    let outcome = bake_default(&init.scene, &dir.join("out.glb")).expect("the painted scene bakes");
     println!(
         "{name}: {:?}, {} views, occlusion {}, bake coverage {:.3}%, init+paint+bake {:.2} s",
         init.topology,

@@ -6,9 +6,16 @@ use glam::{Vec2, Vec3};
 use paintbake::demo::{DemoOptions, write_demo};
 use paintbake::export::mesh_glb;
 use paintbake::mesh::Mesh;
+use paintbake::pipeline::{JobOptions, Outcome, Quiet, bake_scene};
 use paintbake::scene::{
     AtlasSection, CameraSpec, PaintingSpec, SceneFile, ShadeSpec, ShadingSection, UvSource,
 };
+
+/// Bakes `scene` into `output` as `paintbake bake` does without flags, printing nothing:
+/// what most tests need of the pipeline.
+pub fn bake_default(scene: &Path, output: &Path) -> paintbake::error::Result<Outcome> {
+    bake_scene(scene, output, &JobOptions::default(), &Quiet)
+}
 
 /// A one-quad plane facing +Z with its own UVs: the smallest mesh the bake accepts with
 /// `uv = "existing"`, so that a test's run takes milliseconds.

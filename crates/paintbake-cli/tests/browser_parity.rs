@@ -17,7 +17,7 @@ use paintbake::demo::{DemoOptions, surface_colour, write_demo};
 use paintbake::document::Document;
 use paintbake::export::encode_png_srgb;
 use paintbake::mesh::gltf_load;
-use paintbake::pipeline::{Quiet, bake_scene, views_of};
+use paintbake::pipeline::{Quiet, views_of};
 use paintbake::render::render_view;
 use paintbake::scene::Scene;
 use paintbake::visibility::SceneBvh;
@@ -28,6 +28,7 @@ use paintbake_tests::glb::Glb;
 use paintbake_tests::images::{changed_pixels, load_rgb};
 use paintbake_tests::paths::{scratch_dir, test_output_root, workspace_root};
 use paintbake_tests::process::{self, text};
+use paintbake_tests::scenes::bake_default;
 use serde_json::Value;
 
 const WIDTH: u32 = 256;
@@ -81,7 +82,7 @@ fn baked_demo() -> PathBuf {
     let dir = scratch_dir("browser_parity");
     let scene = write_demo(&dir, &DemoOptions::small()).expect("the demo scene is written");
     let glb = dir.join("vase.glb");
-    bake_scene(&scene, &glb, &Default::default(), &Quiet).expect("the small demo bakes");
+    bake_default(&scene, &glb).expect("the small demo bakes");
     glb
 }
 
@@ -436,7 +437,7 @@ fn paint_and_bake(dir: &Path, input: &Path, bump: bool) -> PathBuf {
         std::fs::write(&scene_path, text).unwrap();
     }
     let output = dir.join("baked.glb");
-    bake_scene(&scene_path, &output, &Default::default(), &Quiet).expect("the artist's file bakes");
+    bake_default(&scene_path, &output).expect("the artist's file bakes");
     output
 }
 
@@ -916,7 +917,7 @@ attenuation = [1.0, 0.3, 0.05]
     );
     std::fs::write(&scene, lit).unwrap();
     let glb = dir.join("lights.glb");
-    bake_scene(&scene, &glb, &Default::default(), &Quiet).expect("the lit demo bakes");
+    bake_default(&scene, &glb).expect("the lit demo bakes");
 
     let bytes = std::fs::read(&glb).unwrap();
     let json_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
