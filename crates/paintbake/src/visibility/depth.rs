@@ -2,8 +2,9 @@
 //! instead of casting one ray per pixel.
 //!
 //! The paper finds visible faces with a scan-line id buffer (section 4.2); this is that
-//! buffer, kept exact where it matters: coverage is decided at pixel centres by edge
-//! functions, and each covered pixel's depth is the exact intersection of the pixel's own
+//! buffer, kept exact where it matters: coverage is decided at pixel centres by
+//! watertight edge functions ([`Edge`]: a centre on a shared edge belongs to exactly one of
+//! its two triangles), and each covered pixel's depth is the exact intersection of the pixel's own
 //! ray with the triangle's plane, so the buffer holds the same triangle and distance a
 //! ray cast through the pixel centre finds (up to which of two faces wins exactly on a
 //! shared edge, where both are the same surface). With it, the bake tests most texels
@@ -114,6 +115,46 @@ impl GBuffer {
             triangle,
             t,
         }
+    }
+}
+
+/// One edge of an outline as a coverage test that two triangles sharing the edge agree
+/// on to the bit, so that no pixel centre falls through the crack between them and none
+/// is claimed by both (a watertight rasteriser).
+///
+/// The edge function is evaluated from the edge's endpoints in one canonical order
+/// (by y, then x), whichever way the outline runs along it, so both triangles compute the
+/// very same value and only its sign differs; an evaluation written per direction (or
+/// expanded into the affine form α + β·x + γ·y) rounds differently for each, and pixel
+/// centres lying on a shared edge, which a view looking along the demo vase's axis has
+/// by the dozen, were left out by both. A centre exactly on the edge goes to the
+/// triangle that lies on the canonical edge's positive side, a tie rule that depends on
+/// the edge alone and so picks exactly one of the two.
+#[derive(Clone, Copy, Default)]
+struct Edge {
+    from: Vec2,
+    to: Vec2,
+    /// +1 where the outline's inside is the canonical edge function's positive side.
+    inside: f32,
+}
+
+impl Edge {
+    /// The edge from `c0` to `c1` of an outline whose signed area has sign `winding`.
+    fn new(c0: Vec2, c1: Vec2, winding: f32) -> Self {
+        let forward = (c0.y, c0.x) <= (c1.y, c1.x);
+        let (from, to) = if forward { (c0, c1) } else { (c1, c0) };
+        // Inside is where winding · (c1 − c0) × (q − c0) ≥ 0.
+        let inside = if forward { winding } else { -winding };
+        Edge { from, to, inside }
+    }
+
+    /// Whether the pixel centre (x, y) lies on the outline's side of this edge.
+    #[inline]
+    fn covers(&self, x: f32, y: f32) -> bool {
+        let e = (self.to.x - self.from.x) * (y - self.from.y)
+            - (self.to.y - self.from.y) * (x - self.from.x);
+        let value = e * self.inside;
+        value > 0.0 || (value == 0.0 && self.inside > 0.0)
     }
 }
 
@@ -283,12 +324,9 @@ impl Frame {
             return;
         }
         let sign = area.signum();
-        // Edge i: inside where sign · (e × (q − c_i)) ≥ 0, written as α + β·x + γ·y.
-        let mut edges = [(0.0f32, 0.0f32, 0.0f32); 4];
-        for i in 0..p.count {
-            let (c0, c1) = (corners[i], corners[(i + 1) % p.count]);
-            let e = c1 - c0;
-            edges[i] = (sign * (e.x * -c0.y - e.y * -c0.x), sign * -e.y, sign * e.x);
+        let mut edges = [Edge::default(); 4];
+        for (i, edge) in edges.iter_mut().enumerate().take(p.count) {
+            *edge = Edge::new(corners[i], corners[(i + 1) % p.count], sign);
         }
         let edges = &edges[..p.count];
         for y in ya..=yb {
@@ -297,7 +335,7 @@ impl Frame {
             let qy = self.plane_of_pixel(0.0, py).y;
             for x in p.min.0..=p.max.0 {
                 let px = x as f32 + 0.5;
-                if edges.iter().any(|(a, b, c)| a + b * px + c * py < 0.0) {
+                if !edges.iter().all(|e| e.covers(px, py)) {
                     continue;
                 }
                 let qx = self.plane_of_pixel(px, 0.0).x;
@@ -365,6 +403,55 @@ mod tests {
             );
             assert!(worst_t < 1e-4, "{projection:?}: relative t error {worst_t}");
         }
+    }
+
+    /// Pixels that see nothing or a face the view cannot paint while their eight
+    /// neighbours all see paintable faces: a pixel centre slipping through the crack
+    /// between two triangles of a closed surface (to the background, or to the inside of
+    /// the wall behind).
+    fn pinholes(g: &GBuffer, faces: &crate::visibility::LayerFaces) -> Vec<(u32, u32)> {
+        let seen = |x: u32, y: u32| {
+            let t = g.triangle[(y * g.width + x) as usize];
+            t != GBuffer::MISS && faces.paintable(t)
+        };
+        let mut found = Vec::new();
+        for y in 1..g.height - 1 {
+            for x in 1..g.width - 1 {
+                let ring = (y - 1..=y + 1)
+                    .flat_map(|j| (x - 1..=x + 1).map(move |i| (i, j)))
+                    .all(|(i, j)| (i, j) == (x, y) || seen(i, j));
+                if !seen(x, y) && ring {
+                    found.push((x, y));
+                }
+            }
+        }
+        found
+    }
+
+    /// The demo's truth paintings are rendered from these buffers
+    /// ([`crate::render::view_hits`]). Edge functions expanded per triangle let the view
+    /// along the vase's axis see through 37 pixel centres lying on shared edges, and
+    /// casting rays lets two of the handle views see through one pixel each; the
+    /// rasteriser's canonical edges ([`Edge`]) leave no crack.
+    #[test]
+    fn the_demo_views_see_no_pinholes() {
+        let geometry = crate::demo::vase_mesh(96).world();
+        let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
+        let mut cast_pinholes = 0;
+        for demo in crate::demo::demo_views() {
+            let view = demo.view(768);
+            let faces = crate::visibility::layer_faces(&bvh, &geometry, &view);
+            let ignore = Some(&faces.ignore[..]);
+            let raster = GBuffer::rasterize(&geometry, &view.camera, 768, 768, ignore);
+            assert_eq!(pinholes(&raster, &faces), Vec::new(), "view {}", demo.name);
+            let cast = GBuffer::render(&bvh, &view.camera, 768, 768, ignore);
+            cast_pinholes += pinholes(&cast, &faces).len();
+        }
+        // The ray casts' own cracks, so that this test keeps showing what it guards.
+        assert!(
+            cast_pinholes > 0,
+            "pinholes() found none of the ray casts' cracks"
+        );
     }
 
     #[test]
