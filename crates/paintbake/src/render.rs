@@ -1,7 +1,7 @@
 //! Images of the mesh seen from a painting's camera.
 //!
-//! [`render_view`] casts one ray per pixel with the same layer rules as the bake (a
-//! layer-k view does not see the faces layers below k expose) and colours each pixel
+//! [`render_view`] finds what each pixel centre sees with the same layer rules as the bake
+//! (a layer-k view does not see the faces layers below k expose) and colours each pixel
 //! from a surface function. The demo uses it to synthesise paintings from a procedural
 //! surface colour; the paper's "initialise a painting by rendering the object" and the
 //! templates of the painting workflow are the same operation with other colours.
@@ -27,10 +27,15 @@ pub enum PixelHit {
 }
 
 /// What every pixel of `view` shows, row-major.
+///
+/// The first hits come from the depth pre-pass's rasteriser ([`GBuffer::rasterize`]),
+/// which finds the triangle and ray distance a ray through each pixel centre finds (up to
+/// which of two faces wins exactly on a shared edge) at a tenth of the cost: casting
+/// these rays was a third of `paintbake demo`. The BVH still gives the layer tables.
 pub fn view_hits(bvh: &SceneBvh, geometry: &WorldGeometry, view: &View) -> Vec<PixelHit> {
     let ignore = layer_faces(bvh, geometry, view);
-    let g = GBuffer::render(
-        bvh,
+    let g = GBuffer::rasterize(
+        geometry,
         &view.camera,
         view.width,
         view.height,
