@@ -59,51 +59,85 @@ pub fn linear_to_srgb(c: f32) -> f32 {
 /// Encodes a linear value as an 8-bit sRGB channel, rounding to nearest.
 #[inline]
 pub fn linear_to_srgb8(c: f32) -> u8 {
-    let table = srgb8_encoding();
-    // NaN and everything at or below 0 encode as 0, as the threshold search does.
-    if c.is_nan() || c <= 0.0 {
-        return 0;
-    }
-    if c >= 1.0 {
-        return 255;
-    }
-    // The bucket's first code is at most two below the answer (the curve's steepest slope,
-    // 12.92, moves under one code per bucket, and the start is taken a bucket early so
-    // that rounding in `c * BUCKETS` cannot overshoot), so three comparisons finish it.
-    // They are summed rather than looped over: a data-dependent loop mispredicted on
-    // every other channel.
-    let s = table.start[(c * SRGB8_BUCKETS as f32) as usize] as usize;
-    let t = &table.thresholds;
-    (s + (t[s] <= c) as usize + (t[s + 1] <= c) as usize + (t[s + 2] <= c) as usize) as u8
+    Srgb8Encoder::new().encode(c)
 }
 
-/// Buckets of the linear range [0,1] for [`linear_to_srgb8`]'s starting codes.
-const SRGB8_BUCKETS: usize = 4096;
+/// [`linear_to_srgb8`] with its tables fetched once, for loops over many channels.
+#[derive(Clone, Copy)]
+pub struct Srgb8Encoder(&'static Srgb8Encoding);
+
+impl Default for Srgb8Encoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Srgb8Encoder {
+    pub fn new() -> Self {
+        Srgb8Encoder(srgb8_encoding())
+    }
+
+    /// The 8-bit sRGB code of linear `c`, rounded to nearest.
+    #[inline]
+    pub fn encode(self, c: f32) -> u8 {
+        // NaN, everything at or below 0 and everything below the first threshold encode
+        // as 0, as the threshold search does.
+        if c.is_nan() || c < SRGB8_LOWEST {
+            return 0;
+        }
+        if c >= 1.0 {
+            return 255;
+        }
+        // Positive floats order as their bits do, so the bits above the mantissa's top
+        // eight name the bucket: 256 per octave, each narrower than the gap between two
+        // thresholds, so one comparison finishes the code.
+        let bucket = (c.to_bits() - SRGB8_LOWEST.to_bits()) >> SRGB8_BUCKET_SHIFT;
+        let s = self.0.start[bucket as usize] as usize;
+        (s + (self.0.thresholds[s] <= c) as usize) as u8
+    }
+}
+
+/// Below this every linear value encodes as 0: 2⁻¹³, under the first threshold (1.5e-4).
+const SRGB8_LOWEST: f32 = 1.0 / 8192.0;
+/// Mantissa bits below a bucket: 23 - 8 leaves 256 buckets per octave.
+const SRGB8_BUCKET_SHIFT: u32 = 15;
+/// The buckets of [2⁻¹³, 1): thirteen octaves.
+const SRGB8_BUCKETS: usize =
+    ((1.0f32.to_bits() - SRGB8_LOWEST.to_bits()) >> SRGB8_BUCKET_SHIFT) as usize;
 
 /// The tables of [`linear_to_srgb8`]: the linear values halfway between consecutive 8-bit
-/// codes, and per bucket of [0,1] the code a bucket before its start. Encoding is then a
-/// table read and three comparisons instead of a `powf`, or an eight-step search, per
-/// channel (export encodes every atlas texel; the search was 7% of `paintbake demo`).
+/// codes, and per bucket of the float bits the code at its start. A bucket is 1/256 of an
+/// octave wide, under the smallest relative gap between two thresholds (0.9%, near 1), so
+/// it holds at most one threshold (the table's construction checks this): encoding is two
+/// table reads and one comparison instead of a `powf`, or a search, per channel (export
+/// encodes every atlas texel, and the demo every pixel of its truth paintings).
 struct Srgb8Encoding {
-    /// The 255 thresholds, then three infinities so that the last steps read no further.
-    thresholds: [f32; 258],
-    start: [u8; SRGB8_BUCKETS + 1],
+    /// The 255 thresholds, then an infinity so that code 255's step reads no further.
+    thresholds: [f32; 256],
+    start: [u8; SRGB8_BUCKETS],
 }
 
 fn srgb8_encoding() -> &'static Srgb8Encoding {
     static TABLE: std::sync::OnceLock<Srgb8Encoding> = std::sync::OnceLock::new();
     TABLE.get_or_init(|| {
-        let thresholds: [f32; 258] = std::array::from_fn(|k| {
+        let thresholds: [f32; 256] = std::array::from_fn(|k| {
             if k < 255 {
                 srgb_to_linear((k as f32 + 0.5) / 255.0)
             } else {
                 f32::INFINITY
             }
         });
+        let below = |bits: u32| thresholds.partition_point(|&t| t <= f32::from_bits(bits));
         let start = std::array::from_fn(|i| {
-            let below = i.saturating_sub(1) as f32 / SRGB8_BUCKETS as f32;
-            thresholds.partition_point(|&t| t <= below) as u8
+            let first = SRGB8_LOWEST.to_bits() + ((i as u32) << SRGB8_BUCKET_SHIFT);
+            let last = first + (1 << SRGB8_BUCKET_SHIFT) - 1;
+            assert!(
+                below(last) - below(first) <= 1,
+                "two thresholds in bucket {i}"
+            );
+            below(first) as u8
         });
+        assert!(thresholds[0] > SRGB8_LOWEST);
         Srgb8Encoding { thresholds, start }
     })
 }

@@ -14,7 +14,7 @@
 
 use glam::Vec4;
 
-use crate::imaging::linear_to_srgb8;
+use crate::imaging::Srgb8Encoder;
 
 const IDENTIFIER: [u8; 12] = [
     0xAB, b'K', b'T', b'X', b' ', b'2', b'0', 0xBB, b'\r', b'\n', 0x1A, b'\n',
@@ -45,13 +45,14 @@ impl Encoding {
 /// The RGBA8 bytes of one level as the file stores them.
 pub fn level_bytes(texels: &[Vec4], encoding: Encoding) -> Vec<u8> {
     let unorm = |v: f32| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+    let srgb = Srgb8Encoder::new();
     texels
         .iter()
         .flat_map(|t| match encoding {
             Encoding::Srgb => [
-                linear_to_srgb8(t.x),
-                linear_to_srgb8(t.y),
-                linear_to_srgb8(t.z),
+                srgb.encode(t.x),
+                srgb.encode(t.y),
+                srgb.encode(t.z),
                 unorm(t.w),
             ],
             Encoding::Unorm => [unorm(t.x), unorm(t.y), unorm(t.z), unorm(t.w)],

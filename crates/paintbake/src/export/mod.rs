@@ -23,7 +23,7 @@ pub mod package;
 use glam::{Vec3, Vec4};
 
 use crate::error::{Error, Result};
-use crate::imaging::linear_to_srgb8;
+use crate::imaging::Srgb8Encoder;
 use crate::scene::BlendMode;
 use crate::shading::Light;
 
@@ -78,13 +78,10 @@ pub fn encode_png_srgb_with(
 ) -> Result<Vec<u8>> {
     // Written into a buffer of the final size, three bytes at a time: a `flat_map`
     // collect does not know its length, and pushing checks the capacity per texel.
+    let srgb = Srgb8Encoder::new();
     let mut rgb = vec![0u8; texels.len() * 3];
     for (out, t) in rgb.chunks_exact_mut(3).zip(texels) {
-        out.copy_from_slice(&[
-            linear_to_srgb8(t.x),
-            linear_to_srgb8(t.y),
-            linear_to_srgb8(t.z),
-        ]);
+        out.copy_from_slice(&[srgb.encode(t.x), srgb.encode(t.y), srgb.encode(t.z)]);
     }
     encode_png_with(
         &rgb,
