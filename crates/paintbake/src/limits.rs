@@ -167,6 +167,15 @@ impl BakeSize {
     /// The process without any of the above (code, thread stacks, allocator arenas).
     const BASE_BYTES: u64 = 192 << 20;
 
+    /// The first-hit buffers of the paintings prepared together (24 bytes per view
+    /// pixel), which [`crate::bake::PREPARED_BYTES`] bounds; counted per image pixel, so
+    /// an over-estimate for paintings of several shade images.
+    fn prepared_bytes(&self) -> u64 {
+        self.painting_pixels
+            .saturating_mul(24)
+            .min(crate::bake::PREPARED_BYTES as u64)
+    }
+
     /// The estimated peak of the bake, bytes.
     pub fn estimate(&self) -> u64 {
         let texels = self.resolution as u64 * self.resolution as u64;
@@ -175,6 +184,7 @@ impl BakeSize {
             .saturating_mul(per_texel)
             .saturating_mul(self.materials.max(1))
             .saturating_add(self.painting_pixels.saturating_mul(16))
+            .saturating_add(self.prepared_bytes())
             .saturating_add(self.triangles.saturating_mul(Self::TRIANGLE_BYTES))
             .saturating_add(Self::BASE_BYTES)
     }

@@ -122,75 +122,138 @@ impl Accumulator {
         bvh: &SceneBvh,
         options: &BakeOptions,
     ) {
+        self.add_batch(&[(index, painting)], layout, geometry, texels, bvh, options);
+    }
+
+    /// Adds the paintings of `batch` (index and prepared painting, in scene order) to
+    /// every surface point. Each run of points takes the whole batch before the next
+    /// run: its texels and sums are read from memory once per batch instead of once per
+    /// painting, and every point still adds its paintings in scene order, so the sums
+    /// are those of adding them one at a time, to the bit.
+    pub(super) fn add_batch(
+        &mut self,
+        batch: &[(usize, &Prepared)],
+        layout: &Layout,
+        geometry: &WorldGeometry,
+        texels: &TexelGeometry,
+        bvh: &SceneBvh,
+        options: &BakeOptions,
+    ) {
         let clock = Instant::now();
         let rays_before = bvh.rays_cast();
         let count = texels.texels.len();
-        let rules = LevelRule::for_levels(
-            &painting.shades.iter().map(|(d, _)| *d).collect::<Vec<_>>(),
-            &layout.levels,
-        );
+        let rules: Vec<Vec<LevelRule>> = batch
+            .iter()
+            .map(|(_, p)| {
+                let shades: Vec<f32> = p.shades.iter().map(|(d, _)| *d).collect();
+                LevelRule::for_levels(&shades, &layout.levels)
+            })
+            .collect();
         let edge = options.samples_per_edge.clamp(1, 4);
-        let shared = Shared {
-            geometry,
-            bvh,
-            frames: &self.frames,
-            edge,
-            rules: &rules,
-            options,
-        };
-        let context = |run| shared.context(run);
-        let mut painted = 0;
+        let frames = &self.frames;
+        let shared: Vec<Shared> = rules
+            .iter()
+            .map(|rules| Shared {
+                geometry,
+                bvh,
+                frames,
+                edge,
+                rules,
+                options,
+            })
+            .collect();
+        let level_count = self.level_count;
+        let mut painted = vec![0usize; batch.len()];
+        let mut busy = vec![0f64; batch.len()];
         // The texels, then their instance copies, each with its own slice of the sums.
         for (points, first) in [(&texels.texels[..], 0), (&texels.copies[..], count)] {
             if points.is_empty() {
                 continue;
             }
             let end = first + points.len();
-            match layout.view_slot[index] {
-                None => {
-                    let level_count = self.level_count;
-                    let sums = &mut self.sums[first * level_count..end * level_count];
-                    let weight = &mut self.weight[first..end];
-                    let runs = points.len().div_ceil(RUN_TEXELS);
-                    let mut shininess = split_runs(&mut self.shininess, first, end, runs);
-                    let with_height = painting.bump.is_some();
-                    let mut height = split_runs(&mut self.height, first, end, runs);
-                    painted += points
-                        .par_chunks(RUN_TEXELS)
-                        .zip(sums.par_chunks_mut(RUN_TEXELS * level_count))
-                        .zip(weight.par_chunks_mut(RUN_TEXELS))
-                        .zip(shininess.par_iter_mut())
-                        .zip(height.par_iter_mut())
-                        .map(|((((run, sums), weight), shininess), height)| {
-                            base_tile(
-                                painting,
-                                &context(run),
-                                sums,
-                                weight,
-                                shininess.as_deref_mut(),
-                                height.as_deref_mut().filter(|_| with_height),
-                            )
-                        })
-                        .sum::<usize>();
+            let runs = points.len().div_ceil(RUN_TEXELS);
+            let sums = self.sums[first * level_count..end * level_count]
+                .chunks_mut(RUN_TEXELS * level_count);
+            let weight = self.weight[first..end].chunks_mut(RUN_TEXELS);
+            let shininess = split_runs(&mut self.shininess, first, end, runs);
+            let height = split_runs(&mut self.height, first, end, runs);
+            let mut views: Vec<Vec<(&mut [f32], &mut [Vec4])>> =
+                (0..runs).map(|_| Vec::new()).collect();
+            for (slot, (masks, values)) in self
+                .view_masks
+                .iter_mut()
+                .zip(self.view_values.iter_mut())
+                .enumerate()
+            {
+                let shades = layout.view_shades[slot];
+                let masks = masks[first..end].chunks_mut(RUN_TEXELS);
+                let values = values[first * shades..end * shades].chunks_mut(RUN_TEXELS * shades);
+                for (run, pair) in views.iter_mut().zip(masks.zip(values)) {
+                    run.push(pair);
                 }
-                Some(slot) => {
-                    let shades = layout.view_shades[slot];
-                    let masks = &mut self.view_masks[slot][first..end];
-                    let values = &mut self.view_values[slot][first * shades..end * shades];
-                    painted += points
-                        .par_chunks(RUN_TEXELS)
-                        .zip(masks.par_chunks_mut(RUN_TEXELS))
-                        .zip(values.par_chunks_mut(RUN_TEXELS * shades))
-                        .map(|((run, masks), values)| {
-                            view_tile(painting, &context(run), masks, values)
-                        })
-                        .sum::<usize>();
+            }
+            let run_sums: Vec<RunSums> = sums
+                .zip(weight)
+                .zip(shininess)
+                .zip(height)
+                .zip(views)
+                .map(|((((sums, weight), shininess), height), views)| RunSums {
+                    sums,
+                    weight,
+                    shininess,
+                    height,
+                    views,
+                })
+                .collect();
+            let per_run: Vec<(Vec<usize>, Vec<f64>)> = points
+                .par_chunks(RUN_TEXELS)
+                .zip(run_sums.into_par_iter())
+                .map(|(run, mut sums)| {
+                    let mut painted = vec![0usize; batch.len()];
+                    let mut busy = vec![0f64; batch.len()];
+                    for (b, &(index, painting)) in batch.iter().enumerate() {
+                        let clock = Instant::now();
+                        let context = shared[b].context(run);
+                        painted[b] += match layout.view_slot[index] {
+                            None => base_tile(
+                                painting,
+                                &context,
+                                sums.sums,
+                                sums.weight,
+                                sums.shininess.as_deref_mut(),
+                                sums.height
+                                    .as_deref_mut()
+                                    .filter(|_| painting.bump.is_some()),
+                            ),
+                            Some(slot) => {
+                                let (masks, values) = &mut sums.views[slot];
+                                view_tile(painting, &context, masks, values)
+                            }
+                        };
+                        busy[b] += clock.elapsed().as_secs_f64();
+                    }
+                    (painted, busy)
+                })
+                .collect();
+            for (run_painted, run_busy) in per_run {
+                for b in 0..batch.len() {
+                    painted[b] += run_painted[b];
+                    busy[b] += run_busy[b];
                 }
             }
         }
-        let stats = &mut self.stats[index];
-        stats.texels += painted;
-        stats.seconds += clock.elapsed().as_secs_f64();
+        // The batch's wall time, shared out by the time each painting kept a core busy.
+        let seconds = clock.elapsed().as_secs_f64();
+        let total_busy: f64 = busy.iter().sum();
+        for (b, &(index, _)) in batch.iter().enumerate() {
+            let stats = &mut self.stats[index];
+            stats.texels += painted[b];
+            stats.seconds += if total_busy > 0.0 {
+                seconds * busy[b] / total_busy
+            } else {
+                seconds / batch.len() as f64
+            };
+        }
         self.rays += bvh.rays_cast() - rays_before;
     }
 
@@ -363,6 +426,15 @@ impl Accumulator {
 }
 
 /// What every run of one painting's pass shares.
+/// One run's slices of an accumulator's sums: per view painting its masks and values.
+struct RunSums<'a> {
+    sums: &'a mut [Vec4],
+    weight: &'a mut [f32],
+    shininess: Option<&'a mut [Vec2]>,
+    height: Option<&'a mut [Vec2]>,
+    views: Vec<(&'a mut [f32], &'a mut [Vec4])>,
+}
+
 struct Shared<'a> {
     geometry: &'a WorldGeometry,
     bvh: &'a SceneBvh,

@@ -39,8 +39,8 @@ use rayon::prelude::*;
 
 pub use options::BakeOptions;
 pub use stream::{
-    InMemory, PaintingSource, PaintingSummary, StreamTimes, VisibilityCache, bake_atlases,
-    process_cpu_seconds, seen_triangles,
+    InMemory, PREPARED_BYTES, PaintingSource, PaintingSummary, StreamTimes, VisibilityCache,
+    bake_atlases, process_cpu_seconds, seen_triangles,
 };
 
 use crate::atlas::TexelGeometry;

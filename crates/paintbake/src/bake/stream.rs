@@ -145,6 +145,27 @@ impl VisibilityCache {
 /// ([`crate::limits::BakeSize`]) counts the images of this many.
 pub const MAX_BATCH: usize = 4;
 
+/// The most bytes of first-hit buffers (24 per view pixel: triangle, distance and the
+/// halo test's record) that the paintings prepared together may hold; beyond it they are
+/// prepared and added one at a time, so that a batch of huge paintings costs no more
+/// memory than one.
+pub const PREPARED_BYTES: usize = 128 << 20;
+
+/// The loaded paintings of a batch in groups prepared and added together
+/// ([`Accumulator::add_batch`]): all of them while their first-hit buffers fit in
+/// [`PREPARED_BYTES`], else one at a time.
+fn prepare_groups(inputs: &[PaintingInput]) -> Vec<std::ops::Range<usize>> {
+    let bytes: usize = inputs
+        .iter()
+        .map(|p| p.view.width as usize * p.view.height as usize * 24)
+        .sum();
+    if bytes <= PREPARED_BYTES {
+        std::iter::once(0..inputs.len()).collect()
+    } else {
+        (0..inputs.len()).map(|k| k..k + 1).collect()
+    }
+}
+
 /// Paintings loaded and prepared at once: enough to keep both cores busy while images
 /// decode, few enough that memory stays bounded.
 fn batch_size() -> usize {
@@ -308,35 +329,53 @@ pub fn bake_atlases(
         if let (Some(before), Some(after)) = (cpu, process_cpu_seconds()) {
             times.images_cpu += after - before;
         }
-        for (&index, images) in batch.iter().zip(&loaded) {
-            let summary = &paintings[index];
-            let input = PaintingInput {
-                name: &summary.name,
-                role: summary.role,
-                view: summary.view,
-                images,
-            };
-            let visibility =
-                VisibilityCache::visibility(cache, index, geometry, bvh, &summary.view, options);
-            let faces = first.map(|_| visibility.faces.clone());
-            let prepared = Prepared::with_visibility(&input, geometry, options, visibility);
-            for (acc, (_, texels)) in sums.iter_mut().zip(atlases) {
-                acc.add(index, &prepared, &layout, geometry, texels, bvh, options);
+        let inputs: Vec<PaintingInput> = batch
+            .iter()
+            .zip(&loaded)
+            .map(|(&index, images)| {
+                let summary = &paintings[index];
+                PaintingInput {
+                    name: &summary.name,
+                    role: summary.role,
+                    view: summary.view,
+                    images,
+                }
+            })
+            .collect();
+        for group in prepare_groups(&inputs) {
+            let mut prepared = Vec::with_capacity(group.len());
+            let mut faces = Vec::with_capacity(group.len());
+            for k in group.clone() {
+                let (index, view) = (batch[k], &inputs[k].view);
+                let visibility =
+                    VisibilityCache::visibility(cache, index, geometry, bvh, view, options);
+                faces.push(first.map(|_| visibility.faces.clone()));
+                prepared.push(Prepared::with_visibility(
+                    &inputs[k], geometry, options, visibility,
+                ));
             }
+            let pairs: Vec<(usize, &Prepared)> =
+                group.clone().map(|k| batch[k]).zip(&prepared).collect();
+            for (acc, (_, texels)) in sums.iter_mut().zip(atlases) {
+                acc.add_batch(&pairs, &layout, geometry, texels, bvh, options);
+            }
+            drop(pairs);
             drop(prepared);
-            if let (Some(first), Some(faces)) = (first, faces) {
-                add_levels(
-                    index,
-                    &input,
-                    first,
-                    count,
-                    &faces,
-                    geometry,
-                    bvh,
-                    options,
-                    &level_layout,
-                    &mut levels,
-                );
+            for (k, faces) in group.zip(faces) {
+                if let (Some(first), Some(faces)) = (first, faces) {
+                    add_levels(
+                        batch[k],
+                        &inputs[k],
+                        first,
+                        count,
+                        &faces,
+                        geometry,
+                        bvh,
+                        options,
+                        &level_layout,
+                        &mut levels,
+                    );
+                }
             }
         }
     }
