@@ -113,6 +113,8 @@ pub struct PaintingStats {
     pub name: String,
     /// Texels this painting gives weight to.
     pub texels: usize,
+    /// Wall seconds spent resampling it. Paintings added together as a batch share the
+    /// batch's wall time in proportion to the core time each took.
     pub seconds: f64,
 }
 
