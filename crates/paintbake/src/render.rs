@@ -101,6 +101,35 @@ pub fn render_hits(
     }
 }
 
+/// [`render_hits`] straight to 8-bit sRGB RGB bytes, row-major: what a PNG painting
+/// stores, without a linear float image in between (the demo writes 78 paintings, and
+/// reading those images back to encode them was most of what encoding cost).
+pub fn render_hits_srgb8(
+    hits: &[PixelHit],
+    view: &View,
+    colour: &(dyn Fn(Vec3, Vec3) -> Vec3 + Sync),
+    background: Vec3,
+) -> Vec<u8> {
+    debug_assert_eq!(hits.len(), view.width as usize * view.height as usize);
+    let srgb = crate::imaging::Srgb8Encoder::new();
+    let mut rgb = vec![0u8; hits.len() * 3];
+    let width = view.width.max(1) as usize;
+    rgb.par_chunks_mut(width * 3)
+        .zip(hits.par_chunks(width))
+        .for_each(|(row, hits)| {
+            for (out, hit) in row.chunks_exact_mut(3).zip(hits) {
+                let c = match *hit {
+                    PixelHit::Surface {
+                        position, normal, ..
+                    } => colour(position, normal),
+                    PixelHit::Background => background,
+                };
+                out.copy_from_slice(&[srgb.encode(c.x), srgb.encode(c.y), srgb.encode(c.z)]);
+            }
+        });
+    rgb
+}
+
 /// The barycentric weights of `p` (on the plane of triangle `tri`) for its three
 /// vertices, or `None` for a triangle without area.
 fn barycentrics(geometry: &WorldGeometry, tri: u32, p: Vec3) -> Option<[f32; 3]> {

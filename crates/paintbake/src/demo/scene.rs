@@ -8,10 +8,10 @@ use rayon::prelude::*;
 
 use super::*;
 use crate::error::Result;
-use crate::export::{PngCompression, encode_png_grey_with, encode_png_srgb_with, mesh_glb};
+use crate::export::{PngCompression, encode_png_grey_with, encode_png_rgb8_with, mesh_glb};
 use crate::io::write_all_atomic;
 use crate::mesh::Mesh;
-use crate::render::{render_hits, view_hits};
+use crate::render::{render_hits, render_hits_srgb8, view_hits};
 use crate::scene::{
     AtlasSection, MipSpec, PaintingKind, PaintingSpec, SceneFile, ShadeSpec, ShadingSection,
     UvSource,
@@ -102,14 +102,13 @@ fn painted_scene_files(
             let mut images = SHADES
                 .iter()
                 .map(|&shade| {
-                    let image = render_hits(
+                    let rgb = render_hits_srgb8(
                         &hits,
                         &view,
                         &|p, _| surface_colour(p, shade),
                         Vec3::splat(0.18),
                     );
-                    let png =
-                        encode_png_srgb_with(&image.pixels, size, size, PngCompression::Fast)?;
+                    let png = encode_png_rgb8_with(&rgb, size, size, PngCompression::Fast)?;
                     Ok((format!("{}_{}.png", v.name, shade_label(shade)), png))
                 })
                 .collect::<Result<Vec<_>>>()?;
@@ -123,13 +122,13 @@ fn painted_scene_files(
                 };
                 let far_hits = view_hits(&bvh, &geometry, &far_view);
                 for &shade in &SHADES {
-                    let image = render_hits(
+                    let rgb = render_hits_srgb8(
                         &far_hits,
                         &far_view,
                         &|p, _| far_colour(p, shade),
                         Vec3::splat(0.18),
                     );
-                    let png = encode_png_srgb_with(&image.pixels, far, far, PngCompression::Fast)?;
+                    let png = encode_png_rgb8_with(&rgb, far, far, PngCompression::Fast)?;
                     images.push((format!("{}_{}_far.png", v.name, shade_label(shade)), png));
                 }
             }
@@ -235,7 +234,7 @@ fn side_pattern_painting(
     )];
     let mut shades = Vec::new();
     for shade in [0.0, 1.0] {
-        let image = render_hits(
+        let rgb = render_hits_srgb8(
             &hits,
             &view,
             &|_, _| pattern_colour(shade),
@@ -244,7 +243,7 @@ fn side_pattern_painting(
         let file = format!("{}_{}.png", v.name, shade_label(shade));
         files.push((
             file.clone(),
-            encode_png_srgb_with(&image.pixels, size, size, PngCompression::Fast)?,
+            encode_png_rgb8_with(&rgb, size, size, PngCompression::Fast)?,
         ));
         shades.push(ShadeSpec::new(shade, file));
     }

@@ -83,8 +83,18 @@ pub fn encode_png_srgb_with(
     for (out, t) in rgb.chunks_exact_mut(3).zip(texels) {
         out.copy_from_slice(&[srgb.encode(t.x), srgb.encode(t.y), srgb.encode(t.z)]);
     }
+    encode_png_rgb8_with(&rgb, width, height, compression)
+}
+
+/// Encodes 8-bit RGB bytes (already sRGB-encoded) as a PNG.
+pub fn encode_png_rgb8_with(
+    rgb: &[u8],
+    width: u32,
+    height: u32,
+    compression: PngCompression,
+) -> Result<Vec<u8>> {
     encode_png_with(
-        &rgb,
+        rgb,
         width,
         height,
         image::ExtendedColorType::Rgb8,
