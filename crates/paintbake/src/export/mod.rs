@@ -168,21 +168,17 @@ fn encode_png_with(
 /// Encodes linear RGBA floats as an OpenEXR file.
 pub fn encode_exr(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
     use image::ImageEncoder;
-    let data: Vec<f32> = texels.iter().flat_map(|t| t.to_array()).collect();
+    // Vec4 is four packed f32s, the encoder's RGBA32F layout: no copy needed.
     let mut out = std::io::Cursor::new(Vec::new());
     image::codecs::openexr::OpenExrEncoder::new(&mut out)
         .write_image(
-            bytemuck_f32(&data),
+            bytemuck::cast_slice::<Vec4, u8>(texels),
             width,
             height,
             image::ExtendedColorType::Rgba32F,
         )
         .map_err(|e| Error::invalid("exr", e.to_string()))?;
     Ok(out.into_inner())
-}
-
-fn bytemuck_f32(data: &[f32]) -> &[u8] {
-    bytemuck::cast_slice(data)
 }
 
 /// The coverage image: 1 where a painting covers the texel, 0 elsewhere.
