@@ -30,8 +30,11 @@ pub enum PixelHit {
 ///
 /// The first hits come from the depth pre-pass's rasteriser ([`GBuffer::rasterize`]),
 /// which finds the triangle and ray distance a ray through each pixel centre finds (up to
-/// which of two faces wins exactly on a shared edge) at a tenth of the cost: casting
-/// these rays was a third of `paintbake demo`. The BVH still gives the layer tables.
+/// which of two faces wins exactly on a shared edge) at a third of the cost, layer
+/// tables included: casting these rays was a third of `paintbake demo`. Unlike the rays, it
+/// leaves no crack between triangles that share an edge (see
+/// `visibility::depth::the_demo_views_see_no_pinholes`). The BVH still gives the layer
+/// tables.
 pub fn view_hits(bvh: &SceneBvh, geometry: &WorldGeometry, view: &View) -> Vec<PixelHit> {
     let ignore = layer_faces(bvh, geometry, view);
     let g = GBuffer::rasterize(
