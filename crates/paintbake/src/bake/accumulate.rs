@@ -425,7 +425,6 @@ impl Accumulator {
     }
 }
 
-/// What every run of one painting's pass shares.
 /// One run's slices of an accumulator's sums: per view painting its masks and values.
 struct RunSums<'a> {
     sums: &'a mut [Vec4],
@@ -435,6 +434,7 @@ struct RunSums<'a> {
     views: Vec<(&'a mut [f32], &'a mut [Vec4])>,
 }
 
+/// What every run of one painting's pass shares.
 struct Shared<'a> {
     geometry: &'a WorldGeometry,
     bvh: &'a SceneBvh,

@@ -497,3 +497,119 @@ pub(super) fn bake_level0(
         .map(|(acc, (_, texels))| acc.finish(&layout, paintings, geometry, texels, options))
         .collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bake::{ViewEffect, bake};
+    use crate::imaging::LinearImage;
+    use crate::visibility::BvhPreset;
+    use glam::Vec4;
+
+    /// A painting image whose every pixel differs, so that a texel given another
+    /// painting's value, or its paintings in another order, shows.
+    fn gradient(size: u32, seed: f32) -> LinearImage {
+        let pixels = (0..size * size)
+            .map(|i| {
+                let (x, y) = ((i % size) as f32, (i / size) as f32);
+                Vec4::new(
+                    x / size as f32,
+                    y / size as f32,
+                    (x * 0.37 + y * 0.11 + seed).sin() * 0.5 + 0.5,
+                    1.0,
+                )
+            })
+            .collect();
+        LinearImage {
+            width: size,
+            height: size,
+            pixels,
+        }
+    }
+
+    /// The streamed bake adds a loaded batch run by run ([`Accumulator::add_batch`]); the
+    /// one-at-a-time bake adds each painting over the whole atlas before the next. Both
+    /// must give the same atlases to the bit, base coat and view painting alike.
+    #[test]
+    fn a_batch_adds_exactly_what_its_paintings_add_one_at_a_time() {
+        // The demo vase with its own lathe UVs, at a few thousand triangles.
+        let geometry = crate::demo::scale_mesh(4000).world();
+        let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
+        let texels = TexelGeometry::rasterize(&geometry, 128);
+        let mut views: Vec<(View, bool)> = crate::demo::demo_views()
+            .iter()
+            .map(|v| (v.view(64), false))
+            .collect();
+        views.push((crate::demo::side_pattern_view().view(64), true));
+        let images: Vec<PaintingImages> = views
+            .iter()
+            .enumerate()
+            .map(|(i, _)| {
+                let shades = vec![
+                    (0.0, gradient(64, i as f32)),
+                    (1.0, gradient(64, i as f32 + 0.5)),
+                ];
+                PaintingImages::from_images(shades, None)
+            })
+            .collect();
+        let names: Vec<String> = (0..views.len()).map(|i| format!("view_{i}")).collect();
+        let inputs: Vec<PaintingInput> = views
+            .iter()
+            .zip(&images)
+            .zip(&names)
+            .map(|((&(view, is_view), images), name)| PaintingInput {
+                name,
+                role: if is_view {
+                    PaintingRole::View(ViewEffect {
+                        eye: view.camera.eye,
+                        at: view.camera.at,
+                        cutoff: 0.9,
+                        falloff: 4.0,
+                    })
+                } else {
+                    PaintingRole::Base
+                },
+                view,
+                images,
+            })
+            .collect();
+        let options = BakeOptions::default();
+        let one_at_a_time = bake(&geometry, &texels, &bvh, &inputs, &options, &|_| {});
+        let source = InMemory::new(&inputs);
+        let triangles = AtlasTriangles::default();
+        assert!(batch_size() >= 2 && prepare_groups(&inputs[..2]).len() == 1);
+        let (mut batched, _) = bake_atlases(
+            &geometry,
+            &bvh,
+            &source,
+            &options,
+            &[(&triangles, &texels)],
+            None,
+        )
+        .expect("paintings in memory load");
+        let batched = batched.pop().expect("one atlas");
+        let bits = |v: &[Vec4]| -> Vec<[u32; 4]> {
+            v.iter().map(|t| t.to_array().map(f32::to_bits)).collect()
+        };
+        let bits1 = |v: &[f32]| -> Vec<u32> { v.iter().map(|x| x.to_bits()).collect() };
+        assert_eq!(batched.levels.len(), 2);
+        for (a, b) in one_at_a_time.levels.iter().zip(&batched.levels) {
+            assert!(
+                bits(&a.texels) == bits(&b.texels),
+                "shade {} differs",
+                a.shade
+            );
+        }
+        assert!(bits1(&one_at_a_time.weight) == bits1(&batched.weight));
+        assert_eq!(one_at_a_time.covered, batched.covered);
+        assert_eq!(batched.views.len(), 1);
+        let (a, b) = (&one_at_a_time.views[0], &batched.views[0]);
+        assert!(bits1(&a.mask) == bits1(&b.mask), "the view mask differs");
+        for (a, b) in a.levels.iter().zip(&b.levels) {
+            assert!(bits(&a.texels) == bits(&b.texels), "view shade {}", a.shade);
+        }
+        // The paintings did paint: the comparison is not of two empty atlases.
+        assert!(batched.covered.iter().filter(|&&c| c).count() > 5000);
+        assert!(b.mask.iter().any(|&m| m > 0.0));
+    }
+}
