@@ -3,13 +3,13 @@
 //!
 //! The paper finds visible faces with a scan-line id buffer (section 4.2); this is that
 //! buffer, kept exact where it matters: coverage is decided at pixel centres by
-//! watertight edge functions ([`Edge`]: a centre on a shared edge belongs to exactly one of
-//! its two triangles), and each covered pixel's depth is the exact intersection of the pixel's own
-//! ray with the triangle's plane, so the buffer holds the same triangle and distance a
-//! ray cast through the pixel centre finds (up to which of two faces wins exactly on a
-//! shared edge, where both are the same surface). With it, the bake tests most texels
-//! against the buffer alone and casts rays only near depth discontinuities (see
-//! [`super::VisibilityMethod::DepthPrepass`]).
+//! watertight edge functions ([`Edge`]: a centre on a shared edge belongs to exactly one
+//! of its two triangles), and each covered pixel's depth is the exact intersection of the
+//! pixel's own ray with the triangle's plane, so the buffer holds the same triangle and
+//! distance a ray cast through the pixel centre finds (up to which of two faces wins
+//! exactly on a shared edge, where both are the same surface). With it, the bake tests
+//! most texels against the buffer alone and casts rays only near depth discontinuities
+//! (see [`super::VisibilityMethod::DepthPrepass`]).
 //!
 //! For a perspective camera, a point on a plane with normal n through v0 seen along the
 //! unnormalised ray r = forward + x·right + y·up (x, y the image-plane coordinates at unit
@@ -153,8 +153,8 @@ impl Edge {
     fn covers(&self, x: f32, y: f32) -> bool {
         let e = (self.to.x - self.from.x) * (y - self.from.y)
             - (self.to.y - self.from.y) * (x - self.from.x);
-        let value = e * self.inside;
-        value > 0.0 || (value == 0.0 && self.inside > 0.0)
+        // On the edge (e = ±0) only the triangle on the positive side takes the centre.
+        if self.inside > 0.0 { e >= 0.0 } else { e < 0.0 }
     }
 }
 
