@@ -30,11 +30,10 @@ pub enum PixelHit {
 ///
 /// The first hits come from the depth pre-pass's rasteriser ([`GBuffer::rasterize`]),
 /// which finds the triangle and ray distance a ray through each pixel centre finds (up to
-/// which of two faces wins exactly on a shared edge) at a third of the cost, layer
-/// tables included: casting these rays was a third of `paintbake demo`. Unlike the rays, it
-/// leaves no crack between triangles that share an edge (see
-/// `visibility::depth::the_demo_views_see_no_pinholes`). The BVH still gives the layer
-/// tables.
+/// which of two faces wins exactly on a shared edge); the BVH still gives the layer
+/// tables. With them this costs a third of casting the rays, which had been a third of
+/// `paintbake demo`, and unlike the rays it leaves no crack between triangles that share
+/// an edge (`visibility::depth`'s test `the_demo_views_see_no_pinholes`).
 pub fn view_hits(bvh: &SceneBvh, geometry: &WorldGeometry, view: &View) -> Vec<PixelHit> {
     let ignore = layer_faces(bvh, geometry, view);
     let g = GBuffer::rasterize(
@@ -105,8 +104,8 @@ pub fn render_hits(
 }
 
 /// [`render_hits`] straight to 8-bit sRGB RGB bytes, row-major: what a PNG painting
-/// stores, without a linear float image in between (the demo writes 78 paintings, and
-/// reading those images back to encode them was most of what encoding cost).
+/// stores, without writing and reading back a linear float image per painting in between
+/// (the demo writes 74 paintings this way).
 pub fn render_hits_srgb8(
     hits: &[PixelHit],
     view: &View,
