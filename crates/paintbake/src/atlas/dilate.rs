@@ -304,11 +304,8 @@ fn defined_values(
         .zip(filled.par_chunks_mut(band))
         .enumerate()
         .for_each(|(b, (atlas, filled))| {
-            let top = (b * BAND_ROWS) as u32;
-            let rows = texels.rows(top, top + BAND_ROWS as u32);
-            for (i, t) in rows.clone().zip(&texels.texels[rows]) {
+            for (i, _, at) in texels.band(b, BAND_ROWS) {
                 if let Some(v) = value(i) {
-                    let at = (t.y - top) as usize * resolution + t.x as usize;
                     atlas[at] = v;
                     filled[at] = true;
                 }

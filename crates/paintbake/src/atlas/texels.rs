@@ -197,6 +197,19 @@ impl TexelGeometry {
         start..end
     }
 
+    /// The texels of band `band` of `rows` atlas rows, each with its index and its offset
+    /// in that band's slice of a row-major atlas: what a band of an output atlas, filled
+    /// in parallel with the others, needs of its texels.
+    pub fn band(&self, band: usize, rows: usize) -> impl Iterator<Item = (usize, &Texel, usize)> {
+        let top = (band * rows) as u32;
+        let range = self.rows(top, top + rows as u32);
+        let width = self.resolution as usize;
+        range
+            .clone()
+            .zip(&self.texels[range])
+            .map(move |(i, t)| (i, t, (t.y - top) as usize * width + t.x as usize))
+    }
+
     /// The texel at an atlas position, if any.
     pub fn at(&self, x: u32, y: u32) -> Option<&Texel> {
         let i = self.index[(y * self.resolution + x) as usize];

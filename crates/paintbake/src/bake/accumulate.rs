@@ -320,11 +320,8 @@ impl Accumulator {
             .zip(atlas_weight.par_chunks_mut(band))
             .enumerate()
             .map(|(b, (covered, atlas_weight))| {
-                let top = (b * BAND_ROWS) as u32;
-                let rows = texels.rows(top, top + BAND_ROWS as u32);
                 let mut counts = (0, 0);
-                for (i, t) in rows.clone().zip(&texels.texels[rows]) {
-                    let at = ((t.y - top) * resolution + t.x) as usize;
+                for (i, t, at) in texels.band(b, BAND_ROWS) {
                     let is_covered = sums[i * level_count..(i + 1) * level_count]
                         .iter()
                         .any(|s| s.w > options.min_weight);
