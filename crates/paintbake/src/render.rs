@@ -26,6 +26,20 @@ pub enum PixelHit {
     Background,
 }
 
+impl PixelHit {
+    /// The linear colour of this pixel: `colour(position, normal)` on surface,
+    /// `background` elsewhere.
+    #[inline]
+    fn colour(&self, colour: &(dyn Fn(Vec3, Vec3) -> Vec3 + Sync), background: Vec3) -> Vec3 {
+        match *self {
+            PixelHit::Surface {
+                position, normal, ..
+            } => colour(position, normal),
+            PixelHit::Background => background,
+        }
+    }
+}
+
 /// What every pixel of `view` shows, row-major.
 ///
 /// The first hits come from the depth pre-pass's rasteriser ([`GBuffer::rasterize`]),
@@ -89,12 +103,7 @@ pub fn render_hits(
     debug_assert_eq!(hits.len(), view.width as usize * view.height as usize);
     let pixels = hits
         .par_iter()
-        .map(|hit| match *hit {
-            PixelHit::Surface {
-                position, normal, ..
-            } => colour(position, normal).extend(1.0),
-            PixelHit::Background => background.extend(1.0),
-        })
+        .map(|hit| hit.colour(colour, background).extend(1.0))
         .collect::<Vec<Vec4>>();
     LinearImage {
         width: view.width,
@@ -120,12 +129,7 @@ pub fn render_hits_srgb8(
         .zip(hits.par_chunks(width))
         .for_each(|(row, hits)| {
             for (out, hit) in row.chunks_exact_mut(3).zip(hits) {
-                let c = match *hit {
-                    PixelHit::Surface {
-                        position, normal, ..
-                    } => colour(position, normal),
-                    PixelHit::Background => background,
-                };
+                let c = hit.colour(colour, background);
                 out.copy_from_slice(&[srgb.encode(c.x), srgb.encode(c.y), srgb.encode(c.z)]);
             }
         });
