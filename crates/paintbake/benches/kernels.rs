@@ -12,6 +12,8 @@
 //! - `dilation`: planning and applying a gutter fill (chamfer transform) against the
 //!   ring-by-ring breadth-first fill it reproduces.
 //! - `bake`: a whole bake of all thirteen paintings against the baseline's rays for all.
+//! - `exr_encoding`: writing a 1024² float atlas as the uncompressed EXR that `--exr`
+//!   writes, against the `image` crate's encoder (RLE on 64² tiles) that it replaced.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::Vec4;
@@ -175,5 +177,48 @@ fn whole_bake(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(kernels, visibility, first_hit_buffer, dilation, whole_bake);
+fn exr_encoding(c: &mut Criterion) {
+    use image::ImageEncoder;
+    // A smooth gradient with noise in the low bits, as a baked atlas has.
+    let size = 1024u32;
+    let atlas: Vec<Vec4> = (0..size * size)
+        .map(|i| {
+            let (x, y) = (
+                (i % size) as f32 / size as f32,
+                (i / size) as f32 / size as f32,
+            );
+            let noise = ((i.wrapping_mul(2_654_435_761) >> 20) as f32) * 1e-6;
+            Vec4::new(x + noise, y, 0.5 * (x + y), 1.0)
+        })
+        .collect();
+    let mut group = c.benchmark_group("exr_encoding");
+    group.sample_size(10);
+    group.bench_function("uncompressed", |b| {
+        b.iter(|| paintbake::export::encode_exr(&atlas, size, size).unwrap())
+    });
+    group.bench_function("baseline_image_crate_rle", |b| {
+        b.iter(|| {
+            let mut out = std::io::Cursor::new(Vec::new());
+            image::codecs::openexr::OpenExrEncoder::new(&mut out)
+                .write_image(
+                    bytemuck::cast_slice::<Vec4, u8>(&atlas),
+                    size,
+                    size,
+                    image::ExtendedColorType::Rgba32F,
+                )
+                .unwrap();
+            out.into_inner()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(
+    kernels,
+    visibility,
+    first_hit_buffer,
+    dilation,
+    whole_bake,
+    exr_encoding
+);
 criterion_main!(kernels);

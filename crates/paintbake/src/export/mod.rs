@@ -167,16 +167,32 @@ fn encode_png_with(
 
 /// Encodes linear RGBA floats as an OpenEXR file.
 pub fn encode_exr(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
-    use image::ImageEncoder;
-    // Vec4 is four packed f32s, the encoder's RGBA32F layout: no copy needed.
-    let mut out = std::io::Cursor::new(Vec::new());
-    image::codecs::openexr::OpenExrEncoder::new(&mut out)
-        .write_image(
-            bytemuck::cast_slice::<Vec4, u8>(texels),
-            width,
-            height,
-            image::ExtendedColorType::Rgba32F,
-        )
+    use exr::prelude::{AnyChannel, AnyChannels, Encoding, FlatSamples, Image, WritableImage};
+    let (w, h) = (width as usize, height as usize);
+    if texels.len() != w * h {
+        return Err(Error::invalid(
+            "exr",
+            format!("{} texels for a {width}×{height} image", texels.len()),
+        ));
+    }
+    // Uncompressed scan lines: the exr crate's default, RLE on 64² tiles, made the demo's
+    // float atlases only 11% smaller (14.9 MB against 16.8 MB at 1024²) and was 8.7% of
+    // `paintbake demo`'s core time. Every EXR reader reads either. The channels are handed
+    // over as planes: the writer copies whole rows of them, where a per-pixel closure
+    // took 30 ms per 1024² atlas.
+    let plane = |c: usize| FlatSamples::F32(texels.iter().map(|t| t[c]).collect());
+    let channels = AnyChannels::sort(
+        ["R", "G", "B", "A"]
+            .into_iter()
+            .enumerate()
+            .map(|(c, name)| AnyChannel::new(name, plane(c)))
+            .collect(),
+    );
+    let mut out = std::io::Cursor::new(Vec::with_capacity(w * h * 16 + 1024));
+    Image::from_encoded_channels((w, h), Encoding::UNCOMPRESSED, channels)
+        .write()
+        .non_parallel()
+        .to_buffered(&mut out)
         .map_err(|e| Error::invalid("exr", e.to_string()))?;
     Ok(out.into_inner())
 }
@@ -188,4 +204,34 @@ pub fn coverage_values(baked: &crate::bake::Baked) -> Vec<f32> {
         .iter()
         .map(|&c| if c { 1.0 } else { 0.0 })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The EXR writer stores every float as given, to the bit, in the channel it belongs
+    /// to, and refuses a texel count that does not match the size.
+    #[test]
+    fn exr_atlases_read_back_bit_for_bit() {
+        let (w, h) = (5u32, 3u32);
+        let texels: Vec<Vec4> = (0..w * h)
+            .map(|i| {
+                let i = i as f32;
+                Vec4::new(i * 0.1, -0.0, f32::MIN_POSITIVE / 4.0 + i, 1.0 - i * 0.01)
+            })
+            .collect();
+        let bytes = encode_exr(&texels, w, h).unwrap();
+        let read = image::load_from_memory_with_format(&bytes, image::ImageFormat::OpenExr)
+            .unwrap()
+            .into_rgba32f();
+        assert_eq!((read.width(), read.height()), (w, h));
+        for (texel, pixel) in texels.iter().zip(read.pixels()) {
+            assert_eq!(
+                texel.to_array().map(f32::to_bits),
+                pixel.0.map(f32::to_bits)
+            );
+        }
+        assert!(encode_exr(&texels[1..], w, h).is_err());
+    }
 }
