@@ -377,7 +377,7 @@ impl OwnedFolder {
             };
             let state = match self.written.get(&key) {
                 None => "was not written by paintbake",
-                Some(hash) if *hash != crate::workflow::manifest::content_hash(&current) => {
+                Some(hash) if !crate::workflow::manifest::same_content(hash, &current) => {
                     "was changed since paintbake wrote it"
                 }
                 Some(_) => continue,

@@ -43,7 +43,8 @@ impl Default for Manifest {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Entry {
-    /// `fnv1a64:` and sixteen hex digits of the bytes written.
+    /// `xxh3:` and sixteen hex digits of the bytes written (`fnv1a64:` in manifests
+    /// written before December 2026, still read: [`same_content`]).
     pub hash: String,
     pub bytes: u64,
     pub width: u32,
@@ -117,7 +118,7 @@ impl Manifest {
             (None, _) => FileState::Missing,
             (Some(_), None) => FileState::Foreign,
             (Some(bytes), Some(entry)) => {
-                if entry.bytes == bytes.len() as u64 && entry.hash == content_hash(bytes) {
+                if entry.bytes == bytes.len() as u64 && same_content(&entry.hash, bytes) {
                     FileState::Untouched
                 } else {
                     FileState::Edited
@@ -151,15 +152,31 @@ impl Manifest {
     }
 }
 
-/// A 64-bit FNV-1a hash of `bytes`, as `fnv1a64:` and sixteen hex digits. It detects
-/// changes, which is all the manifest needs; it is not meant to resist forgery.
+/// The 64-bit XXH3 hash of `bytes`, as `xxh3:` and sixteen hex digits: what manifests
+/// record. It detects changes, which is all the manifest needs; it is not meant to resist
+/// forgery.
 pub fn content_hash(bytes: &[u8]) -> String {
+    format!("xxh3:{:016x}", xxhash_rust::xxh3::xxh3_64(bytes))
+}
+
+/// Whether `bytes` hash to `recorded`, a hash as a manifest holds it. Manifests written
+/// before XXH3 (up to December 2026) hold 64-bit FNV-1a hashes (`fnv1a64:`), which are
+/// still recognised, so upgrading paintbake never turns untouched files into edited ones.
+pub fn same_content(recorded: &str, bytes: &[u8]) -> bool {
+    if let Some(hex) = recorded.strip_prefix("fnv1a64:") {
+        return hex == format!("{:016x}", fnv1a64(bytes));
+    }
+    recorded == content_hash(bytes)
+}
+
+/// The 64-bit FNV-1a hash, for manifests written before XXH3.
+fn fnv1a64(bytes: &[u8]) -> u64 {
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in bytes {
         hash ^= b as u64;
         hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
     }
-    format!("fnv1a64:{hash:016x}")
+    hash
 }
 
 /// A scene-relative path as a manifest key: `/` separators, no `./` prefix.
@@ -183,6 +200,23 @@ mod tests {
         assert_eq!(m.size_of("a.png"), Some((4, 4)));
         assert!(FileState::Untouched.writable() && !FileState::Edited.writable());
         assert_ne!(content_hash(b"ab"), content_hash(b"ba"));
+        assert!(same_content(&content_hash(b"ab"), b"ab"));
+        assert!(!same_content(&content_hash(b"ab"), b"ba"));
         assert_eq!(key_of("./paintings\\a.png"), "paintings/a.png");
+    }
+
+    /// A manifest written before XXH3 holds FNV-1a hashes; its untouched files stay
+    /// untouched after an upgrade. The hashes are the FNV-1a test vectors of "foobar" and
+    /// of the empty string, not values this code computed.
+    #[test]
+    fn manifests_with_fnv_hashes_are_still_read() {
+        let json = r#"{"version": 1, "files": {
+            "a.png": {"hash": "fnv1a64:85944171f73967e8", "bytes": 6, "width": 1, "height": 1},
+            "b.png": {"hash": "fnv1a64:cbf29ce484222325", "bytes": 0, "width": 1, "height": 1}}}"#;
+        let m: Manifest = serde_json::from_str(json).unwrap();
+        assert_eq!(m.state("a.png", Some(b"foobar")), FileState::Untouched);
+        assert_eq!(m.state("a.png", Some(b"foobaz")), FileState::Edited);
+        assert_eq!(m.state("b.png", Some(b"")), FileState::Untouched);
+        assert!(!same_content("md5:85944171f73967e8", b"foobar"));
     }
 }
