@@ -262,15 +262,29 @@ impl LinearImage {
             // to the bit: v / 255 and 257v / 65535 are one real number, which division
             // rounds to one float.
             let table = srgb8_table();
-            let rgba = decoded.into_rgba8();
-            pixels.extend(rgba.pixels().map(|p| {
-                let a = p[3] as f32 / 255.0;
-                let channel = |v: u8| match encoding {
-                    Encoding::Linear => v as f32 / 255.0,
-                    Encoding::Srgb => table[v as usize],
-                };
-                premultiplied([channel(p[0]), channel(p[1]), channel(p[2])], a)
-            }));
+            let channel = |v: u8| match encoding {
+                Encoding::Linear => v as f32 / 255.0,
+                Encoding::Srgb => table[v as usize],
+            };
+            // RGB and RGBA images are read from the decoder's own buffer, without a
+            // widened RGBA copy; the raw bytes in exact chunks let `extend` write the
+            // pre-sized vector without a capacity check per pixel. Without an alpha channel
+            // alpha is 1, as 255 / 255 is.
+            let mut extend = |raw: &[u8], stride: usize| {
+                pixels.extend(raw.chunks_exact(stride).map(|p| {
+                    let a = if stride == 4 {
+                        p[3] as f32 / 255.0
+                    } else {
+                        1.0
+                    };
+                    premultiplied([channel(p[0]), channel(p[1]), channel(p[2])], a)
+                }))
+            };
+            match decoded {
+                image::DynamicImage::ImageRgb8(rgb) => extend(rgb.as_raw(), 3),
+                image::DynamicImage::ImageRgba8(rgba) => extend(rgba.as_raw(), 4),
+                other => extend(other.into_rgba8().as_raw(), 4),
+            }
         } else {
             let table = srgb8_table();
             // 16-bit PNGs keep their precision; the sRGB curve is then evaluated directly.
