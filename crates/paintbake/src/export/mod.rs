@@ -54,6 +54,8 @@ pub struct ExportSettings {
 /// one core: zlib level 6 (the `image` crate's default) 240 ms for 571 KB, level 3 52 ms
 /// for 618 KB, level 1 18 ms for 854 KB, fdeflate 8 ms for 729 KB; level 9 956 ms for
 /// 543 KB. Level 3 keeps the shipped files within 8% of level 6 at a fifth of the time.
+/// (Those figures are miniz_oxide's; deflating through zlib-rs instead, as the crate now
+/// does, halved the export of a 1024² bake, for files 1.2% larger.)
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum PngCompression {
     /// For what ships: the atlases inside the baked asset (zlib level 3).
