@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+mod alloc;
 mod args;
 mod bench;
 mod chart;
@@ -19,6 +20,10 @@ use clap::{Parser, Subcommand};
 use paintbake::demo::DemoOptions;
 use paintbake::pipeline::{JobOptions, bake_scene};
 use progress::Bars;
+
+/// Large blocks on transparent huge pages (`alloc` says why).
+#[global_allocator]
+static ALLOCATOR: alloc::HugePageAlloc = alloc::HugePageAlloc;
 
 /// Bakes painted lighting (Grimm & Kowalski, "Painting Lighting and Viewing Effects") into
 /// texture atlases and glTF.
