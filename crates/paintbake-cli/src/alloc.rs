@@ -17,6 +17,31 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 
+/// Has glibc's malloc keep freed blocks of up to 32 MiB for reuse instead of handing them
+/// back to the kernel, which zeroes every page again when the next block asks for it.
+///
+/// By default glibc maps such blocks fresh and unmaps them when freed, once per painting:
+/// each painting's decoded images and first-hit buffers (9.4 MB each at 768²), a quarter
+/// of a 1024² bake's kernel time (`clear_page_erms`). With blocks up to 32 MiB (the most
+/// glibc allows) taken from its heaps, and a heap's free top kept up to 64 MiB, three
+/// alternating runs of `paintbake bake` on the demo scene at 1024² loaded the images in
+/// 0.095-0.108 s instead of 0.127-0.203 s and baked in 0.78-0.83 s instead of 0.82-1.01
+/// s, with 0.16-0.17 s of system time instead of 0.26-0.57 s. The price is memory held
+/// for reuse: the 2048² bake peaked at 924 MB instead of 765 MB, the demo at 444 MB
+/// instead of 417 MB; at 8192² (11.9 GB) and with 1000 paintings (353 MB) the peak is
+/// unchanged. Larger blocks (atlases from 2048² up) are mapped as before. Call it first
+/// thing in `main`, before any thread allocates.
+pub fn keep_freed_blocks() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes two of glibc's malloc parameters; called before other
+    // threads exist, it races with no allocation. Its result (1 on success) is a hint's:
+    // a refused value leaves glibc's default, which is correct, only slower.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 64 << 20);
+    }
+}
+
 /// Blocks from this size up are advised onto huge pages: a few huge pages' worth, so that
 /// the advice covers most of the block (only whole 2 MiB pages inside it can be huge).
 pub const HUGE_BLOCK: usize = 8 << 20;
@@ -116,11 +141,17 @@ mod tests {
             .is_some_and(|flags| flags.split_whitespace().any(|f| f == "hg"))
     }
 
-    /// The test binary runs on this allocator too (main.rs sets it): a large vector's
-    /// pages are advised (`hg`, whatever the system's huge page mode), allocated or
-    /// zeroed; a small one's are not.
+    /// The test binary runs on this allocator too (main.rs sets it). One test, so that no
+    /// other test's large blocks move glibc's counters while it reads them.
+    ///
+    /// A large vector's pages are advised (`hg`, whatever the system's huge page mode),
+    /// allocated or zeroed; a small one's are not. After `keep_freed_blocks`, a 16 MiB
+    /// block comes from one of glibc's heaps, which keep freed blocks, and not from a
+    /// mapping of its own, which glibc unmaps when the block is freed (by default from
+    /// 128 KiB up, rising only with the blocks freed so far); glibc counts the bytes of
+    /// such mappings (`hblkhd`). The binary's other tests allocate far less at a time.
     #[test]
-    fn large_blocks_are_advised_onto_huge_pages() {
+    fn large_blocks_are_advised_and_kept() {
         // The small block first, so that it cannot land in a large one's freed pages.
         let small = vec![1u8; 64 << 10];
         assert!(!advised(&mapping_of(small.as_ptr() as usize + 1024)));
@@ -130,5 +161,24 @@ mod tests {
         let zeroed = vec![0u64; super::HUGE_BLOCK];
         let middle = zeroed.as_ptr() as usize + zeroed.len() * 4;
         assert!(advised(&mapping_of(middle)), "{}", mapping_of(middle));
+
+        #[cfg(target_env = "gnu")]
+        {
+            // SAFETY: mallinfo2 only reads glibc's allocation counters.
+            let mapped = || unsafe { libc::mallinfo2() }.hblkhd;
+            super::keep_freed_blocks();
+            let before = mapped();
+            let block = vec![1u8; 16 << 20];
+            let after = mapped();
+            assert!(
+                after < before + block.len(),
+                "{before} → {after} bytes mapped alone"
+            );
+            let larger = vec![1u8; 40 << 20];
+            assert!(
+                mapped() >= after + larger.len(),
+                "larger blocks are still mapped"
+            );
+        }
     }
 }

@@ -139,6 +139,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    alloc::keep_freed_blocks();
     let cli = Cli::parse();
     handle_signals();
     match run(cli) {
