@@ -29,18 +29,25 @@ use std::alloc::{GlobalAlloc, Layout, System};
 /// s, with 0.16-0.17 s of system time instead of 0.26-0.57 s. The price is memory held
 /// for reuse: the 2048² bake peaked at 924 MB instead of 765 MB, the demo at 444 MB
 /// instead of 417 MB; at 8192² (11.9 GB) and with 1000 paintings (353 MB) the peak is
-/// unchanged. Larger blocks (atlases from 2048² up) are mapped as before. Call it first
-/// thing in `main`, before any thread allocates.
-pub fn keep_freed_blocks() {
+/// unchanged. Larger blocks (atlases from 2048² up) are mapped as before.
+///
+/// The allocator calls it once, at the process's first allocation: that happens while the
+/// runtime starts, before `main` and before any other thread, which glibc asks of mallopt
+/// (it changes parameters that every allocation reads without a lock).
+fn keep_freed_blocks() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only changes two of glibc's malloc parameters; called before other
-    // threads exist, it races with no allocation. Its result (1 on success) is a hint's:
-    // a refused value leaves glibc's default, which is correct, only slower.
+    // SAFETY: mallopt only changes two of glibc's malloc parameters, and runs before any
+    // other thread exists (see above). Its result (1 on success) is a hint's: a refused
+    // value leaves glibc's default, which is correct, only slower.
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 64 << 20);
     }
 }
+
+/// Whether [`keep_freed_blocks`] has run. `Once` neither allocates nor blocks once done,
+/// so the allocator may use it.
+static TUNED: std::sync::Once = std::sync::Once::new();
 
 /// Blocks from this size up are advised onto huge pages: a few huge pages' worth, so that
 /// the advice covers most of the block (only whole 2 MiB pages inside it can be huge).
@@ -76,6 +83,7 @@ fn advise(_ptr: *mut u8, _size: usize) {}
 // it returned; `advise` only hints at how the returned pages are backed.
 unsafe impl GlobalAlloc for HugePageAlloc {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        TUNED.call_once(keep_freed_blocks);
         // SAFETY: forwarded with the caller's guarantees about `layout`.
         let ptr = unsafe { System.alloc(layout) };
         advise(ptr, layout.size());
@@ -83,6 +91,7 @@ unsafe impl GlobalAlloc for HugePageAlloc {
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        TUNED.call_once(keep_freed_blocks);
         // SAFETY: as for `alloc`. The system's zeroed blocks of this size are fresh
         // mappings that are not touched until used, so the advice still comes first.
         let ptr = unsafe { System.alloc_zeroed(layout) };
@@ -145,8 +154,8 @@ mod tests {
     /// other test's large blocks move glibc's counters while it reads them.
     ///
     /// A large vector's pages are advised (`hg`, whatever the system's huge page mode),
-    /// allocated or zeroed; a small one's are not. After `keep_freed_blocks`, a 16 MiB
-    /// block comes from one of glibc's heaps, which keep freed blocks, and not from a
+    /// allocated or zeroed; a small one's are not. With `keep_freed_blocks` in effect (the
+    /// allocator's first allocation ran it, before the tests started), a 16 MiB block comes from one of glibc's heaps, which keep freed blocks, and not from a
     /// mapping of its own, which glibc unmaps when the block is freed (by default from
     /// 128 KiB up, rising only with the blocks freed so far); glibc counts the bytes of
     /// such mappings (`hblkhd`). The binary's other tests allocate far less at a time.
@@ -166,7 +175,6 @@ mod tests {
         {
             // SAFETY: mallinfo2 only reads glibc's allocation counters.
             let mapped = || unsafe { libc::mallinfo2() }.hblkhd;
-            super::keep_freed_blocks();
             let before = mapped();
             let block = vec![1u8; 16 << 20];
             let after = mapped();

@@ -139,7 +139,6 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    alloc::keep_freed_blocks();
     let cli = Cli::parse();
     handle_signals();
     match run(cli) {

@@ -181,7 +181,8 @@ pub fn encode_exr(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
     // float atlases only 11% smaller (14.9 MB against 16.8 MB at 1024²) and was 8.7% of
     // `paintbake demo`'s core time. Every EXR reader reads either. The channels are handed
     // over as planes: the writer copies whole rows of them, where a per-pixel closure
-    // took 30 ms per 1024² atlas.
+    // took 30 ms per 1024² atlas. The planes are a copy of the atlas while it is encoded
+    // (1 GiB at 8192²), as the encoded file is.
     let plane = |c: usize| FlatSamples::F32(texels.iter().map(|t| t[c]).collect());
     let channels = AnyChannels::sort(
         ["R", "G", "B", "A"]
