@@ -6,9 +6,11 @@
 //! that page-fault path was half of all samples of rasterising and dilating an atlas
 //! (`perf record`; `clear_page_erms` alone a quarter). Linux's default transparent huge
 //! page mode here is `madvise`: only memory advised with `MADV_HUGEPAGE` gets 2 MiB pages.
-//! So every block of at least [`HUGE_BLOCK`] is advised as it is allocated, before it is
-//! first touched; smaller blocks, growing blocks (see `realloc`) and every other platform
-//! are the system allocator's alone.
+//! So every block of at least [`HUGE_BLOCK`] is advised as it is allocated: a block above
+//! 32 MiB is a fresh mapping, advised before its first touch; a smaller one comes from
+//! glibc's heaps ([`keep_freed_blocks`]), where the advice reaches pages not yet touched
+//! and is a no-op on a block handed out again. Growing blocks (see `realloc`) and every
+//! other platform are the system allocator's alone.
 //!
 //! Measured against the same build without it, alternating runs of `paintbake bake`: the
 //! 100k-triangle scale scene at 8192², bake stage 44.2-44.3 s → 35.8-39.1 s (three runs
@@ -92,8 +94,9 @@ unsafe impl GlobalAlloc for HugePageAlloc {
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         TUNED.call_once(keep_freed_blocks);
-        // SAFETY: as for `alloc`. The system's zeroed blocks of this size are fresh
-        // mappings that are not touched until used, so the advice still comes first.
+        // SAFETY: as for `alloc`. A fresh mapping's zeroed pages are not touched until
+        // used, so the advice still comes first; a block from the heaps is zeroed by
+        // glibc, as `alloc`'s blocks are by their first use.
         let ptr = unsafe { System.alloc_zeroed(layout) };
         advise(ptr, layout.size());
         ptr
