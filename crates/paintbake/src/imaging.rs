@@ -155,6 +155,16 @@ fn srgb8_table() -> &'static [f32; 256] {
 }
 
 impl LinearImage {
+    /// The image `levels` mip levels down: [`Self::half`] applied that many times (a copy
+    /// for none).
+    pub fn reduced(&self, levels: u32) -> LinearImage {
+        let mut image = self.clone();
+        for _ in 0..levels {
+            image = image.half();
+        }
+        image
+    }
+
     /// The next mip level: each pixel the mean of a 2×2 block (halved sides, at least 1;
     /// a 1-pixel side reduces to itself).
     pub fn half(&self) -> LinearImage {

@@ -165,6 +165,32 @@ impl PaintingImages {
         }
     }
 
+    /// The painting as seen at mip level `level`, as the chain of [`Self::next_level`]
+    /// from level 1 makes it, but computing only what that level shows: each shade image
+    /// is reduced from the nearest hand-painted level at or above it (or from the painting
+    /// itself), so the reductions of the levels above that a hand-painted image replaces
+    /// are never made. Bake chains start here at their first hand-painted level.
+    pub fn at_level(&self, level: u32) -> PaintingImages {
+        let shades = self
+            .shades
+            .iter()
+            .map(|(value, image)| {
+                let (from, source) = (1..=level)
+                    .rev()
+                    .find_map(|l| self.hand_painted(l, *value).map(|painted| (l, painted)))
+                    .unwrap_or((0, image));
+                (*value, source.reduced(level - from))
+            })
+            .collect();
+        PaintingImages {
+            shades,
+            mask: self.mask.as_ref().map(|mask| mask.reduced(level)),
+            shininess: None,
+            bump: None,
+            mips: Vec::new(),
+        }
+    }
+
     /// The hand-painted image of `level` for shade `value`, if the artist made one.
     pub fn hand_painted(&self, level: u32, value: f32) -> Option<&LinearImage> {
         self.mips
@@ -309,6 +335,64 @@ mod tests {
         let single = [(0.4, Vec4::splat(0.7))];
         assert_eq!(interpolate(&single, 0.0), Vec4::splat(0.7));
         assert_eq!(interpolate(&single, 1.0), Vec4::splat(0.7));
+    }
+
+    /// A level made directly must be the level the chain from level 1 makes, to the bit,
+    /// for a shade painted at a level above it, one painted at that level, one never
+    /// painted, and the mask.
+    #[test]
+    fn a_level_made_directly_is_the_level_the_chain_makes() {
+        let pattern = |size: u32, seed: f32| {
+            let pixels = (0..size * size)
+                .map(|i| {
+                    let (x, y) = ((i % size) as f32, (i / size) as f32);
+                    Vec4::new(
+                        (x * 0.31 + seed).sin(),
+                        (y * 0.17).cos(),
+                        x / size as f32,
+                        1.0,
+                    )
+                })
+                .collect();
+            LinearImage {
+                width: size,
+                height: size,
+                pixels,
+            }
+        };
+        let mut painting = PaintingImages::from_images(
+            vec![
+                (0.0, pattern(64, 0.0)),
+                (0.5, pattern(64, 1.0)),
+                (1.0, pattern(64, 2.0)),
+            ],
+            Some(pattern(64, 3.0)),
+        );
+        painting.mips = vec![(2, 0.0, pattern(16, 4.0)), (4, 0.5, pattern(4, 5.0))];
+        let mut chain = painting.next_level(1, &painting);
+        for level in 2..=6 {
+            chain = painting.next_level(level, &chain);
+            let direct = painting.at_level(level);
+            let bits = |image: &LinearImage| -> Vec<u32> {
+                image
+                    .pixels
+                    .iter()
+                    .flat_map(|p| p.to_array().map(f32::to_bits))
+                    .collect()
+            };
+            for ((v, a), (w, b)) in chain.shades.iter().zip(&direct.shades) {
+                assert_eq!(v, w);
+                assert_eq!((a.width, a.height), (b.width, b.height), "level {level}");
+                assert!(bits(a) == bits(b), "level {level}, shade {v}");
+            }
+            let (a, b) = (chain.mask.as_ref().unwrap(), direct.mask.as_ref().unwrap());
+            assert!(bits(a) == bits(b), "level {level}, mask");
+        }
+        // The hand-painted images did take part: level 4 of shade 0.5 is the artist's.
+        assert_eq!(
+            painting.at_level(4).shades[1].1.pixels,
+            pattern(4, 5.0).pixels
+        );
     }
 
     #[test]

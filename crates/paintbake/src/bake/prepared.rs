@@ -6,7 +6,7 @@ use super::{BakeOptions, PaintingInput};
 use crate::atlas::Texel;
 use crate::mesh::WorldGeometry;
 use crate::sampling::{GridTaps, ImageSampler};
-use crate::visibility::{LayerFaces, SceneBvh, Sight, ViewVisibility};
+use crate::visibility::{LayerFaces, SceneBvh, Sight, ViewProjection, ViewVisibility};
 
 /// A painting prepared for resampling: its visibility tables and first-hit buffer, a
 /// filtered reader per image, and which triangles it can paint at all.
@@ -25,17 +25,25 @@ pub(super) struct Prepared<'a> {
 }
 
 impl<'a> Prepared<'a> {
-    /// Prepares `input` with its layer tables `faces`, building its first-hit buffer.
+    /// Prepares `input` with its layer tables `faces` and its camera's `projection` of the
+    /// mesh, building its first-hit buffer.
     pub(super) fn new(
         input: &'a PaintingInput<'a>,
         geometry: &WorldGeometry,
         bvh: &SceneBvh,
         options: &BakeOptions,
         faces: LayerFaces,
+        projection: &ViewProjection,
     ) -> Self {
-        let visibility =
-            ViewVisibility::with_faces(bvh, geometry, &input.view, options.visibility, faces);
-        Self::with_visibility(input, geometry, options, visibility)
+        let visibility = ViewVisibility::with_projection(
+            bvh,
+            geometry,
+            &input.view,
+            options.visibility,
+            faces,
+            Some(projection),
+        );
+        Self::prepare(input, geometry, options, visibility, Some(projection))
     }
 
     /// Prepares `input` with its visibility already made (the first-hit buffer of the
@@ -46,13 +54,24 @@ impl<'a> Prepared<'a> {
         options: &BakeOptions,
         visibility: ViewVisibility,
     ) -> Self {
+        Self::prepare(input, geometry, options, visibility, None)
+    }
+
+    fn prepare(
+        input: &'a PaintingInput<'a>,
+        geometry: &WorldGeometry,
+        options: &BakeOptions,
+        visibility: ViewVisibility,
+        projection: Option<&ViewProjection>,
+    ) -> Self {
         let grid = (input.view.width, input.view.height);
         let reader =
             |image: &'a crate::imaging::LinearImage| ImageSampler::new(image, grid, options.filter);
         let images = input.images;
         // Sub-samples lie up to half a texel off their triangle, so only single-sample
         // bakes may drop triangles that project outside the image.
-        let accept = visibility.accepted_triangles(geometry, options.samples_per_edge <= 1);
+        let accept =
+            visibility.accepted_triangles(geometry, options.samples_per_edge <= 1, projection);
         Prepared {
             grid,
             visibility,

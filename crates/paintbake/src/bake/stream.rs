@@ -27,7 +27,7 @@ use crate::atlas::texels::AtlasTriangles;
 use crate::error::Result;
 use crate::mesh::WorldGeometry;
 use crate::painting::PaintingImages;
-use crate::visibility::{LayerFaces, SceneBvh, View, ViewVisibility, layer_faces};
+use crate::visibility::{LayerFaces, SceneBvh, View, ViewProjection, ViewVisibility, layer_faces};
 
 /// What the bake must know of a painting before its images are loaded.
 #[derive(Clone, Debug)]
@@ -415,10 +415,11 @@ pub fn bake_atlases(
     Ok((baked, times))
 }
 
-/// The paintings' mip levels of painting `index`: each level derived from the one above
-/// ([`PaintingImages::next_level`]), and from the first hand-painted level on, added to
-/// the sums of that level of every atlas. The layer tables `faces` depend on the mesh and
-/// camera only, so every level reuses them.
+/// The paintings' mip levels of painting `index` from the first hand-painted level on,
+/// added to the sums of that level of every atlas: the first made directly
+/// ([`PaintingImages::at_level`]), each further one derived from the one above
+/// ([`PaintingImages::next_level`]). The layer tables `faces` and the mesh's projection
+/// depend on the mesh and camera only, so every level reuses them.
 #[allow(clippy::too_many_arguments)]
 fn add_levels(
     index: usize,
@@ -432,29 +433,37 @@ fn add_levels(
     layout: &Layout,
     levels: &mut [Vec<LevelAtlas>],
 ) {
+    // Every level is the same camera at a smaller size: the mesh is projected once.
+    let projection = ViewProjection::new(geometry, &input.view, options.visibility, faces);
     let mut above: Option<PaintingImages> = None;
-    for level in 1..count {
-        let images = input
-            .images
-            .next_level(level, above.as_ref().unwrap_or(input.images));
-        if level >= first {
-            let (width, height) = images.size();
-            let level_input = PaintingInput {
-                name: input.name,
-                role: input.role,
-                view: View {
-                    width,
-                    height,
-                    ..input.view
-                },
-                images: &images,
-            };
-            let prepared = Prepared::new(&level_input, geometry, bvh, options, faces.clone());
-            for atlas_levels in levels.iter_mut() {
-                if let Some(l) = atlas_levels.iter_mut().find(|l| l.level == level) {
-                    l.sums
-                        .add(index, &prepared, layout, geometry, &l.texels, bvh, options);
-                }
+    for level in first.max(1)..count {
+        let images = match &above {
+            None => input.images.at_level(level),
+            Some(above) => input.images.next_level(level, above),
+        };
+        let (width, height) = images.size();
+        let level_input = PaintingInput {
+            name: input.name,
+            role: input.role,
+            view: View {
+                width,
+                height,
+                ..input.view
+            },
+            images: &images,
+        };
+        let prepared = Prepared::new(
+            &level_input,
+            geometry,
+            bvh,
+            options,
+            faces.clone(),
+            &projection,
+        );
+        for atlas_levels in levels.iter_mut() {
+            if let Some(l) = atlas_levels.iter_mut().find(|l| l.level == level) {
+                l.sums
+                    .add(index, &prepared, layout, geometry, &l.texels, bvh, options);
             }
         }
         above = Some(images);

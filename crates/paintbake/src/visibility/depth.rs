@@ -27,6 +27,52 @@ use crate::mesh::WorldGeometry;
 /// parallel work, each with its own slice of the buffer, so no pixel is shared.
 const BAND_ROWS: u32 = 16;
 
+/// A triangle projected onto the image plane: its outline clipped by the near plane, in
+/// image-plane coordinates, and the affine depth function of its plane. Neither depends on
+/// the image's size.
+#[derive(Clone, Copy)]
+struct PlaneTriangle {
+    triangle: u32,
+    corners: [Vec2; 4],
+    count: usize,
+    a: f32,
+    b: f32,
+    c: f32,
+}
+
+/// A camera's view of a mesh's triangles on its image plane, made once and rasterised at
+/// any image size: a painting's mip levels are one camera at ever smaller sizes, and
+/// projecting the mesh for each of them again was most of a small level's first-hit
+/// buffer (issue 14). Rasterising from it gives the buffer [`GBuffer::rasterize`] gives,
+/// to the bit, because that is how `rasterize` works too.
+pub(super) struct PlaneTriangles {
+    camera: Camera,
+    /// The triangles that project to an outline (not degenerate, not ignored, not clipped
+    /// away, not seen edge-on), in index order.
+    triangles: Vec<PlaneTriangle>,
+}
+
+impl PlaneTriangles {
+    /// Projects the triangles of `geometry` that are neither degenerate nor `ignore`d.
+    pub(super) fn project(
+        geometry: &WorldGeometry,
+        camera: &Camera,
+        ignore: Option<&[bool]>,
+    ) -> Self {
+        // Projection reads only the camera's part of the frame, never its pixel grid.
+        let frame = Frame::of(camera, 1, 1);
+        let triangles = (0..geometry.triangles.len())
+            .into_par_iter()
+            .filter(|&t| geometry.face_normals[t] != Vec3::ZERO && !ignore.is_some_and(|ig| ig[t]))
+            .filter_map(|t| frame.project(geometry, t as u32))
+            .collect();
+        PlaneTriangles {
+            camera: *camera,
+            triangles,
+        }
+    }
+}
+
 /// A triangle ready for scan conversion: its (clipped) outline in pixel coordinates and
 /// the affine depth function of its plane.
 struct Prepared {
@@ -55,6 +101,16 @@ impl GBuffer {
         height: u32,
         ignore: Option<&[bool]>,
     ) -> Self {
+        Self::rasterize_projected(
+            &PlaneTriangles::project(geometry, camera, ignore),
+            width,
+            height,
+        )
+    }
+
+    /// [`GBuffer::rasterize`] of triangles already projected, at a size of their camera's
+    /// image.
+    pub(super) fn rasterize_projected(plane: &PlaneTriangles, width: u32, height: u32) -> Self {
         let size = width as usize * height as usize;
         let mut triangle = vec![Self::MISS; size];
         // Depth along the view axis while rasterising; turned into ray distance at the end.
@@ -67,11 +123,11 @@ impl GBuffer {
                 t: depth,
             };
         }
-        let frame = Frame::of(camera, width, height);
-        let prepared: Vec<Prepared> = (0..geometry.triangles.len())
-            .into_par_iter()
-            .filter(|&t| geometry.face_normals[t] != Vec3::ZERO && !ignore.is_some_and(|ig| ig[t]))
-            .filter_map(|t| frame.prepare(geometry, t as u32))
+        let frame = Frame::of(&plane.camera, width, height);
+        let prepared: Vec<Prepared> = plane
+            .triangles
+            .par_iter()
+            .filter_map(|p| frame.place(p))
             .collect();
         let bands = height.div_ceil(BAND_ROWS) as usize;
         let mut per_band: Vec<Vec<u32>> = vec![Vec::new(); bands];
@@ -230,7 +286,9 @@ impl Frame {
         Vec3::new(d.dot(self.right), d.dot(self.up), d.dot(self.forward))
     }
 
-    fn prepare(&self, geometry: &WorldGeometry, t: u32) -> Option<Prepared> {
+    /// The triangle's outline on the image plane and its depth plane; `None` when it is
+    /// clipped away or seen edge-on. Reads nothing of the frame's pixel grid.
+    fn project(&self, geometry: &WorldGeometry, t: u32) -> Option<PlaneTriangle> {
         let tri = geometry.triangles[t as usize];
         let world = tri.map(|i| geometry.positions[i as usize]);
         let cam = world.map(|p| self.to_camera(p));
@@ -256,28 +314,11 @@ impl Frame {
         }
         let mut corners = [Vec2::ZERO; 4];
         for (corner, c) in corners.iter_mut().zip(&clipped[..count]) {
-            let q = if self.perspective {
+            *corner = if self.perspective {
                 Vec2::new(c.x / c.z, c.y / c.z)
             } else {
                 Vec2::new(c.x, c.y)
             };
-            *corner = self.pixel_of_plane(q);
-        }
-        let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-        for c in &corners[..count] {
-            lo = lo.min(*c);
-            hi = hi.max(*c);
-        }
-        if !(lo.is_finite() && hi.is_finite()) {
-            return None;
-        }
-        // Pixel centres at i + 0.5 inside [lo, hi].
-        let first = |v: f32| (v - 0.5).ceil().max(0.0);
-        let last = |v: f32, n: u32| (v - 0.5).floor().min(n as f32 - 1.0);
-        let (x0, y0) = (first(lo.x), first(lo.y));
-        let (x1, y1) = (last(hi.x, self.width), last(hi.y, self.height));
-        if x0 > x1 || y0 > y1 {
-            return None;
         }
         // The plane through the triangle, in camera space.
         let n = (cam[1] - cam[0]).cross(cam[2] - cam[0]);
@@ -296,15 +337,48 @@ impl Frame {
             }
             (n.dot(cam[0]) / n.z, -n.x / n.z, -n.y / n.z)
         };
-        Some(Prepared {
+        Some(PlaneTriangle {
             triangle: t,
             corners,
             count,
-            min: (x0 as u32, y0 as u32),
-            max: (x1 as u32, y1 as u32),
             a,
             b,
             c,
+        })
+    }
+
+    /// A projected triangle on this frame's pixel grid; `None` when it covers no pixel
+    /// centre's bounding box.
+    fn place(&self, p: &PlaneTriangle) -> Option<Prepared> {
+        let mut corners = [Vec2::ZERO; 4];
+        for (corner, q) in corners.iter_mut().zip(&p.corners[..p.count]) {
+            *corner = self.pixel_of_plane(*q);
+        }
+        let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+        for c in &corners[..p.count] {
+            lo = lo.min(*c);
+            hi = hi.max(*c);
+        }
+        if !(lo.is_finite() && hi.is_finite()) {
+            return None;
+        }
+        // Pixel centres at i + 0.5 inside [lo, hi].
+        let first = |v: f32| (v - 0.5).ceil().max(0.0);
+        let last = |v: f32, n: u32| (v - 0.5).floor().min(n as f32 - 1.0);
+        let (x0, y0) = (first(lo.x), first(lo.y));
+        let (x1, y1) = (last(hi.x, self.width), last(hi.y, self.height));
+        if x0 > x1 || y0 > y1 {
+            return None;
+        }
+        Some(Prepared {
+            triangle: p.triangle,
+            corners,
+            count: p.count,
+            min: (x0 as u32, y0 as u32),
+            max: (x1 as u32, y1 as u32),
+            a: p.a,
+            b: p.b,
+            c: p.c,
         })
     }
 

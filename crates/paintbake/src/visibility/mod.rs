@@ -48,6 +48,9 @@ use crate::imaging::floor_fast;
 use crate::mesh::WorldGeometry;
 
 mod depth;
+mod projection;
+
+pub use projection::ViewProjection;
 
 /// How far short of the target point a visibility ray stops, relative to its length.
 pub const RAY_EPSILON: f32 = 1e-4;
@@ -531,6 +534,20 @@ impl ViewVisibility {
         method: VisibilityMethod,
         faces: LayerFaces,
     ) -> Self {
+        Self::with_projection(bvh, geometry, view, method, faces, None)
+    }
+
+    /// [`ViewVisibility::with_faces`] with the mesh already projected for the view's
+    /// camera and layer tables (at any image size: a painting's mip levels share one).
+    pub fn with_projection(
+        bvh: &SceneBvh,
+        geometry: &WorldGeometry,
+        view: &View,
+        method: VisibilityMethod,
+        faces: LayerFaces,
+        projection: Option<&ViewProjection>,
+    ) -> Self {
+        debug_assert!(projection.is_none_or(|p| p.serves(view)));
         let gbuffer = view.occlusion.then(|| match method {
             VisibilityMethod::RayCast => GBuffer::render(
                 bvh,
@@ -539,13 +556,16 @@ impl ViewVisibility {
                 view.height,
                 Some(&faces.ignore),
             ),
-            VisibilityMethod::DepthPrepass => GBuffer::rasterize(
-                geometry,
-                &view.camera,
-                view.width,
-                view.height,
-                Some(&faces.ignore),
-            ),
+            VisibilityMethod::DepthPrepass => match projection.and_then(|p| p.plane.as_ref()) {
+                Some(plane) => GBuffer::rasterize_projected(plane, view.width, view.height),
+                None => GBuffer::rasterize(
+                    geometry,
+                    &view.camera,
+                    view.width,
+                    view.height,
+                    Some(&faces.ignore),
+                ),
+            },
         });
         let hits = gbuffer
             .as_ref()
@@ -576,36 +596,30 @@ impl ViewVisibility {
     /// and, when `frustum`, its projection reaches the image's usable area). A point of a
     /// triangle projects into the projection of its corners when all three lie in front
     /// of the eye, so a triangle whose corners' bounds miss the usable area (by more than
-    /// a rounding margin) has no texel that frame tests would pass.
-    pub fn accepted_triangles(&self, geometry: &WorldGeometry, frustum: bool) -> Vec<bool> {
+    /// a rounding margin) has no texel that frame tests would pass. The corners' bounds
+    /// come from `projection` when the view's triangles were projected already.
+    pub fn accepted_triangles(
+        &self,
+        geometry: &WorldGeometry,
+        frustum: bool,
+        projection: Option<&ViewProjection>,
+    ) -> Vec<bool> {
         let view = &self.view;
-        let margin = Vec2::new(0.5 / view.width as f32, 0.5 / view.height as f32);
-        let slack = 1e-4;
-        (0..geometry.triangles.len())
+        debug_assert!(projection.is_none_or(|p| p.serves(view)));
+        (0..geometry.triangles.len() as u32)
             .into_par_iter()
             .map(|t| {
-                if !self.faces.paintable(t as u32) {
+                if !self.faces.paintable(t) {
                     return false;
                 }
                 if !frustum {
                     return true;
                 }
-                let mut lo = Vec2::splat(f32::INFINITY);
-                let mut hi = Vec2::splat(f32::NEG_INFINITY);
-                for &v in &geometry.triangles[t] {
-                    match view.camera.project(geometry.positions[v as usize]) {
-                        Some(p) => {
-                            lo = lo.min(p.uv);
-                            hi = hi.max(p.uv);
-                        }
-                        // A corner behind the eye: keep the triangle, the texel test decides.
-                        None => return true,
-                    }
-                }
-                !(hi.x < margin.x - slack
-                    || hi.y < margin.y - slack
-                    || lo.x > 1.0 - margin.x + slack
-                    || lo.y > 1.0 - margin.y + slack)
+                let bounds = match projection {
+                    Some(p) => p.bounds[t as usize],
+                    None => projection::corner_bounds(&view.camera, geometry, t),
+                };
+                projection::reaches_image(bounds, view.width, view.height)
             })
             .collect()
     }
