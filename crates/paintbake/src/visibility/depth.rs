@@ -150,26 +150,25 @@ impl GBuffer {
                     frame.scan(&prepared[i as usize], y0, y1, tris, depths);
                 }
             });
-        // Depth along the axis to distance along each pixel's unit ray.
-        let frame = &frame;
-        let t = depth
-            .par_chunks(width as usize)
+        // Depth along the axis to distance along each pixel's unit ray, in place, row by
+        // row.
+        depth
+            .par_chunks_mut(width as usize)
             .enumerate()
-            .flat_map_iter(|(y, row)| {
-                row.iter().enumerate().map(move |(x, &z)| {
-                    if z.is_finite() {
-                        z * frame.stretch(x as u32, y as u32)
+            .for_each(|(y, row)| {
+                for (x, z) in row.iter_mut().enumerate() {
+                    *z = if z.is_finite() {
+                        *z * frame.stretch(x as u32, y as u32)
                     } else {
                         f32::INFINITY
-                    }
-                })
-            })
-            .collect();
+                    };
+                }
+            });
         GBuffer {
             width,
             height,
             triangle,
-            t,
+            t: depth,
         }
     }
 }

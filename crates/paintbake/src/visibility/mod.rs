@@ -471,30 +471,41 @@ fn pixel_hits(
     state: &LayerFaces,
 ) -> Vec<PixelHit> {
     const _: () = assert!(crate::limits::MAX_TRIANGLES <= PixelHit::USABLE as u64);
-    (0..g.triangle.len())
-        .into_par_iter()
-        .map(|i| {
-            let hit = g.triangle[i];
-            if hit == GBuffer::MISS {
-                return PixelHit {
-                    point: Vec3::ZERO,
-                    tag: GBuffer::MISS,
+    let background = PixelHit {
+        point: Vec3::ZERO,
+        tag: GBuffer::MISS,
+    };
+    let mut hits = vec![background; g.triangle.len()];
+    if g.width == 0 {
+        return hits;
+    }
+    // Row by row, so that a pixel's coordinates are counted rather than divided out of
+    // its index (two integer divisions were most of this loop's time).
+    let width = g.width as usize;
+    hits.par_chunks_mut(width)
+        .zip(g.triangle.par_chunks(width).zip(g.t.par_chunks(width)))
+        .enumerate()
+        .for_each(|(py, (row, (triangles, distances)))| {
+            let v = (py as f32 + 0.5) / g.height as f32;
+            for (px, (out, (&hit, &t))) in row
+                .iter_mut()
+                .zip(triangles.iter().zip(distances))
+                .enumerate()
+            {
+                if hit == GBuffer::MISS {
+                    continue;
+                }
+                let pixel_uv = Vec2::new((px as f32 + 0.5) / g.width as f32, v);
+                let (origin, direction) = view.camera.ray(pixel_uv);
+                let usable = !(geometry.face_normals[hit as usize].dot(direction) >= 0.0)
+                    && state.paintable(hit);
+                *out = PixelHit {
+                    point: origin + direction * t,
+                    tag: hit | if usable { PixelHit::USABLE } else { 0 },
                 };
             }
-            let (px, py) = (i as u32 % g.width, i as u32 / g.width);
-            let pixel_uv = Vec2::new(
-                (px as f32 + 0.5) / g.width as f32,
-                (py as f32 + 0.5) / g.height as f32,
-            );
-            let (origin, direction) = view.camera.ray(pixel_uv);
-            let usable = !(geometry.face_normals[hit as usize].dot(direction) >= 0.0)
-                && state.paintable(hit);
-            PixelHit {
-                point: origin + direction * g.t[i],
-                tag: hit | if usable { PixelHit::USABLE } else { 0 },
-            }
-        })
-        .collect()
+        });
+    hits
 }
 
 impl ViewVisibility {
