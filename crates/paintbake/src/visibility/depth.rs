@@ -185,7 +185,7 @@ impl GBuffer {
 /// by the dozen, were left out by both. A centre exactly on the edge goes to the
 /// triangle that lies on the canonical edge's positive side, a tie rule that depends on
 /// the edge alone and so picks exactly one of the two.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy)]
 struct Edge {
     from: Vec2,
     to: Vec2,
@@ -203,13 +203,44 @@ impl Edge {
         Edge { from, to, inside }
     }
 
-    /// Whether the pixel centre (x, y) lies on the outline's side of this edge.
+    /// An edge that covers every pixel centre, to fill a triangle's outline up to four
+    /// edges (its edge function is +0 at every centre, all of which lie at x, y > 0).
+    const EVERYWHERE: Edge = Edge {
+        from: Vec2::ZERO,
+        to: Vec2::ZERO,
+        inside: 1.0,
+    };
+
+    /// The edge's test along the row of pixel centres at `y`: the edge function's term
+    /// in y is the same for the whole row.
     #[inline]
-    fn covers(&self, x: f32, y: f32) -> bool {
-        let e = (self.to.x - self.from.x) * (y - self.from.y)
-            - (self.to.y - self.from.y) * (x - self.from.x);
+    fn along_row(&self, y: f32) -> RowEdge {
+        RowEdge {
+            at_row: (self.to.x - self.from.x) * (y - self.from.y),
+            slope: self.to.y - self.from.y,
+            from_x: self.from.x,
+            positive: self.inside > 0.0,
+        }
+    }
+}
+
+/// An [`Edge`] on one row of pixel centres: the very products and difference of its
+/// edge function, the row's term computed once.
+#[derive(Clone, Copy)]
+struct RowEdge {
+    at_row: f32,
+    slope: f32,
+    from_x: f32,
+    positive: bool,
+}
+
+impl RowEdge {
+    /// Whether the pixel centre at `x` on this row lies on the outline's side.
+    #[inline]
+    fn covers(&self, x: f32) -> bool {
+        let e = self.at_row - self.slope * (x - self.from_x);
         // On the edge (e = ±0) only the triangle on the positive side takes the centre.
-        if self.inside > 0.0 { e >= 0.0 } else { e < 0.0 }
+        if self.positive { e >= 0.0 } else { e < 0.0 }
     }
 }
 
@@ -397,18 +428,20 @@ impl Frame {
             return;
         }
         let sign = area.signum();
-        let mut edges = [Edge::default(); 4];
+        // A triangle's outline is padded with an edge that covers everything, so every
+        // pixel takes the same four tests, without a branch per edge.
+        let mut edges = [Edge::EVERYWHERE; 4];
         for (i, edge) in edges.iter_mut().enumerate().take(p.count) {
             *edge = Edge::new(corners[i], corners[(i + 1) % p.count], sign);
         }
-        let edges = &edges[..p.count];
         for y in ya..=yb {
             let py = y as f32 + 0.5;
             let row = ((y - y0) * self.width) as usize;
             let qy = self.plane_of_pixel(0.0, py).y;
+            let [e0, e1, e2, e3] = edges.map(|e| e.along_row(py));
             for x in p.min.0..=p.max.0 {
                 let px = x as f32 + 0.5;
-                if !edges.iter().all(|e| e.covers(px, py)) {
+                if !(e0.covers(px) & e1.covers(px) & e2.covers(px) & e3.covers(px)) {
                     continue;
                 }
                 let qx = self.plane_of_pixel(px, 0.0).x;
