@@ -27,9 +27,10 @@ use crate::mesh::WorldGeometry;
 /// parallel work, each with its own slice of the buffer, so no pixel is shared.
 const BAND_ROWS: u32 = 16;
 
-/// A triangle projected onto the image plane: its outline clipped by the near plane, in
-/// image-plane coordinates, and the affine depth function of its plane. Neither depends on
-/// the image's size.
+/// A triangle projected onto the image plane: its outline clipped by the near plane, as
+/// fractions of the image's width and height ([`Frame::unit_of_plane`]), and the affine
+/// depth function of its plane in image-plane coordinates. Neither depends on the image's
+/// size.
 #[derive(Clone, Copy)]
 struct PlaneTriangle {
     triangle: u32,
@@ -292,12 +293,15 @@ impl Frame {
         )
     }
 
-    /// Pixel position of an image-plane point.
-    fn pixel_of_plane(&self, q: Vec2) -> Vec2 {
-        Vec2::new(
-            (0.5 + 0.5 * q.x / self.half.x) * self.width as f32,
-            (0.5 - 0.5 * q.y / self.half.y) * self.height as f32,
-        )
+    /// Where an image-plane point lies across the image, 0 to 1 from the top-left corner:
+    /// the part of its pixel position that does not depend on the image's size.
+    fn unit_of_plane(&self, q: Vec2) -> Vec2 {
+        Vec2::new(0.5 + 0.5 * q.x / self.half.x, 0.5 - 0.5 * q.y / self.half.y)
+    }
+
+    /// Pixel position of a point at `unit` across the image ([`Frame::unit_of_plane`]).
+    fn pixel_of_unit(&self, unit: Vec2) -> Vec2 {
+        Vec2::new(unit.x * self.width as f32, unit.y * self.height as f32)
     }
 
     /// Ray length per unit of depth through pixel (x, y)'s centre.
@@ -344,11 +348,12 @@ impl Frame {
         }
         let mut corners = [Vec2::ZERO; 4];
         for (corner, c) in corners.iter_mut().zip(&clipped[..count]) {
-            *corner = if self.perspective {
+            let q = if self.perspective {
                 Vec2::new(c.x / c.z, c.y / c.z)
             } else {
                 Vec2::new(c.x, c.y)
             };
+            *corner = self.unit_of_plane(q);
         }
         // The plane through the triangle, in camera space.
         let n = (cam[1] - cam[0]).cross(cam[2] - cam[0]);
@@ -381,8 +386,8 @@ impl Frame {
     /// centre's bounding box.
     fn place(&self, p: &PlaneTriangle) -> Option<Prepared> {
         let mut corners = [Vec2::ZERO; 4];
-        for (corner, q) in corners.iter_mut().zip(&p.corners[..p.count]) {
-            *corner = self.pixel_of_plane(*q);
+        for (corner, unit) in corners.iter_mut().zip(&p.corners[..p.count]) {
+            *corner = self.pixel_of_unit(*unit);
         }
         let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
         for c in &corners[..p.count] {
