@@ -324,6 +324,7 @@ pub fn check_painting_sizes(scene: &Scene) -> Result<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testkit::gradient_image;
 
     #[test]
     fn interpolation_follows_equation_2_and_clamps() {
@@ -342,33 +343,18 @@ mod tests {
     /// painted, and the mask.
     #[test]
     fn a_level_made_directly_is_the_level_the_chain_makes() {
-        let pattern = |size: u32, seed: f32| {
-            let pixels = (0..size * size)
-                .map(|i| {
-                    let (x, y) = ((i % size) as f32, (i / size) as f32);
-                    Vec4::new(
-                        (x * 0.31 + seed).sin(),
-                        (y * 0.17).cos(),
-                        x / size as f32,
-                        1.0,
-                    )
-                })
-                .collect();
-            LinearImage {
-                width: size,
-                height: size,
-                pixels,
-            }
-        };
         let mut painting = PaintingImages::from_images(
             vec![
-                (0.0, pattern(64, 0.0)),
-                (0.5, pattern(64, 1.0)),
-                (1.0, pattern(64, 2.0)),
+                (0.0, gradient_image(64, 0.0)),
+                (0.5, gradient_image(64, 1.0)),
+                (1.0, gradient_image(64, 2.0)),
             ],
-            Some(pattern(64, 3.0)),
+            Some(gradient_image(64, 3.0)),
         );
-        painting.mips = vec![(2, 0.0, pattern(16, 4.0)), (4, 0.5, pattern(4, 5.0))];
+        painting.mips = vec![
+            (2, 0.0, gradient_image(16, 4.0)),
+            (4, 0.5, gradient_image(4, 5.0)),
+        ];
         let mut chain = painting.next_level(1, &painting);
         for level in 2..=6 {
             chain = painting.next_level(level, &chain);
@@ -391,7 +377,7 @@ mod tests {
         // The hand-painted images did take part: level 4 of shade 0.5 is the artist's.
         assert_eq!(
             painting.at_level(4).shades[1].1.pixels,
-            pattern(4, 5.0).pixels
+            gradient_image(4, 5.0).pixels
         );
     }
 

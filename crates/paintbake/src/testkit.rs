@@ -1,5 +1,6 @@
 //! Test-only helpers shared by the unit tests of the loader, the asset reader, the scene
-//! file and the KTX2 writer: a small glTF builder and golden files.
+//! file, the KTX2 writer and the bake: a small glTF builder, golden files and painting
+//! images whose every pixel differs.
 //!
 //! lib.rs declares it under `#[cfg(test)]`, so nothing outside the unit tests sees it.
 //!
@@ -15,6 +16,28 @@ use image::ImageEncoder;
 use serde_json::{Value, json};
 
 use crate::document::Document;
+use crate::imaging::LinearImage;
+
+/// A `size`² painting image whose every pixel differs, and differs with `seed`, so that a
+/// texel given another painting's value, or a level reduced from the wrong image, shows.
+pub fn gradient_image(size: u32, seed: f32) -> LinearImage {
+    let pixels = (0..size * size)
+        .map(|i| {
+            let (x, y) = ((i % size) as f32, (i / size) as f32);
+            glam::Vec4::new(
+                x / size as f32,
+                y / size as f32,
+                (x * 0.37 + y * 0.11 + seed).sin() * 0.5 + 0.5,
+                1.0,
+            )
+        })
+        .collect();
+    LinearImage {
+        width: size,
+        height: size,
+        pixels,
+    }
+}
 
 /// A glTF document under construction: its JSON and the bytes of its one buffer.
 pub struct GltfBuilder {

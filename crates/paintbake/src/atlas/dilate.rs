@@ -413,4 +413,43 @@ mod tests {
         DilationPlan::new(&filled, w, h, None).apply(&mut got);
         assert_eq!(got, expected, "bit-identical to the breadth-first fill");
     }
+
+    /// Atlases one texel wide or tall, where a row has no texel on one side or the other.
+    #[test]
+    fn thin_atlases_fill_like_the_reference() {
+        for (w, h) in [(1, 9), (9, 1), (2, 7), (1, 1)] {
+            let filled: Vec<bool> = (0..w * h).map(|i| i % 4 == 1 || w * h == 1).collect();
+            let values: Vec<Vec4> = (0..w * h).map(|i| Vec4::splat(i as f32 + 0.25)).collect();
+            let mut expected = values.clone();
+            reference_fill(&mut expected, &filled, w, h);
+            let mut got = values.clone();
+            DilationPlan::new(&filled, w, h, None).apply(&mut got);
+            assert_eq!(got, expected, "{w}×{h}");
+        }
+    }
+
+    /// Atlases asking for plans at the same time get one plan per pattern, and each
+    /// pattern's own.
+    #[test]
+    fn the_plan_cache_makes_one_plan_per_pattern_under_concurrent_requests() {
+        let size = 64;
+        let pattern =
+            |k: usize| -> Vec<bool> { (0..size * size).map(|i| i % (7 + k) == 0).collect() };
+        let patterns = [pattern(0), pattern(1)];
+        let cache = PlanCache::default();
+        let plans: Vec<(usize, std::sync::Arc<DilationPlan>)> = (0..16)
+            .into_par_iter()
+            .map(|j| (j % 2, cache.plan(&patterns[j % 2], size)))
+            .collect();
+        for (k, plan) in &plans {
+            let first = &plans.iter().find(|(p, _)| p == k).unwrap().1;
+            assert!(
+                std::sync::Arc::ptr_eq(plan, first),
+                "pattern {k} planned twice"
+            );
+            assert_eq!(**plan, DilationPlan::new(&patterns[*k], size, size, None));
+        }
+        assert!(!std::sync::Arc::ptr_eq(&plans[0].1, &plans[1].1));
+        assert_eq!(cache.plans.lock().unwrap().len(), 2);
+    }
 }

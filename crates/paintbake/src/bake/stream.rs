@@ -511,30 +511,9 @@ pub(super) fn bake_level0(
 mod tests {
     use super::*;
     use crate::bake::{ViewEffect, bake};
-    use crate::imaging::LinearImage;
+    use crate::testkit::gradient_image;
     use crate::visibility::BvhPreset;
     use glam::Vec4;
-
-    /// A painting image whose every pixel differs, so that a texel given another
-    /// painting's value, or its paintings in another order, shows.
-    fn gradient(size: u32, seed: f32) -> LinearImage {
-        let pixels = (0..size * size)
-            .map(|i| {
-                let (x, y) = ((i % size) as f32, (i / size) as f32);
-                Vec4::new(
-                    x / size as f32,
-                    y / size as f32,
-                    (x * 0.37 + y * 0.11 + seed).sin() * 0.5 + 0.5,
-                    1.0,
-                )
-            })
-            .collect();
-        LinearImage {
-            width: size,
-            height: size,
-            pixels,
-        }
-    }
 
     /// The streamed bake adds a loaded batch run by run ([`Accumulator::add_batch`]); the
     /// one-at-a-time bake adds each painting over the whole atlas before the next. Both
@@ -555,8 +534,8 @@ mod tests {
             .enumerate()
             .map(|(i, _)| {
                 let shades = vec![
-                    (0.0, gradient(64, i as f32)),
-                    (1.0, gradient(64, i as f32 + 0.5)),
+                    (0.0, gradient_image(64, i as f32)),
+                    (1.0, gradient_image(64, i as f32 + 0.5)),
                 ];
                 PaintingImages::from_images(shades, None)
             })
