@@ -74,6 +74,27 @@ impl PlaneTriangles {
     }
 }
 
+/// The image-plane coordinates of a frame's pixel centres, by column and by row: the
+/// plane coordinate of a centre depends on its column alone (x) or its row alone (y), so
+/// the scan and the distance conversion read them instead of dividing per pixel.
+struct PixelCentres {
+    x: Vec<f32>,
+    y: Vec<f32>,
+}
+
+impl PixelCentres {
+    fn of(frame: &Frame) -> Self {
+        PixelCentres {
+            x: (0..frame.width)
+                .map(|x| frame.plane_of_pixel(x as f32 + 0.5, 0.0).x)
+                .collect(),
+            y: (0..frame.height)
+                .map(|y| frame.plane_of_pixel(0.0, y as f32 + 0.5).y)
+                .collect(),
+        }
+    }
+}
+
 /// A triangle ready for scan conversion: its (clipped) outline in pixel coordinates and
 /// the affine depth function of its plane.
 struct Prepared {
@@ -138,6 +159,7 @@ impl GBuffer {
                 members.push(i as u32);
             }
         }
+        let centres = PixelCentres::of(&frame);
         let band_pixels = (BAND_ROWS * width) as usize;
         triangle
             .par_chunks_mut(band_pixels)
@@ -148,7 +170,7 @@ impl GBuffer {
                 let y0 = band as u32 * BAND_ROWS;
                 let y1 = (y0 + BAND_ROWS).min(height) - 1;
                 for &i in members {
-                    frame.scan(&prepared[i as usize], y0, y1, tris, depths);
+                    frame.scan(&prepared[i as usize], y0, y1, &centres, tris, depths);
                 }
             });
         // Depth along the axis to distance along each pixel's unit ray, in place, row by
@@ -157,9 +179,9 @@ impl GBuffer {
             .par_chunks_mut(width as usize)
             .enumerate()
             .for_each(|(y, row)| {
-                for (x, z) in row.iter_mut().enumerate() {
+                for (&qx, z) in centres.x.iter().zip(row.iter_mut()) {
                     *z = if z.is_finite() {
-                        *z * frame.stretch(x as u32, y as u32)
+                        *z * frame.stretch(Vec2::new(qx, centres.y[y]))
                     } else {
                         f32::INFINITY
                     };
@@ -304,10 +326,9 @@ impl Frame {
         Vec2::new(unit.x * self.width as f32, unit.y * self.height as f32)
     }
 
-    /// Ray length per unit of depth through pixel (x, y)'s centre.
-    fn stretch(&self, x: u32, y: u32) -> f32 {
+    /// Ray length per unit of depth through the image-plane point `q` (a pixel centre).
+    fn stretch(&self, q: Vec2) -> f32 {
         if self.perspective {
-            let q = self.plane_of_pixel(x as f32 + 0.5, y as f32 + 0.5);
             (1.0 + q.length_squared()).sqrt()
         } else {
             1.0
@@ -418,7 +439,15 @@ impl Frame {
     }
 
     /// Writes the pixels of rows y0..=y1 that `p` covers and is nearest at.
-    fn scan(&self, p: &Prepared, y0: u32, y1: u32, tris: &mut [u32], depths: &mut [f32]) {
+    fn scan(
+        &self,
+        p: &Prepared,
+        y0: u32,
+        y1: u32,
+        centres: &PixelCentres,
+        tris: &mut [u32],
+        depths: &mut [f32],
+    ) {
         let (ya, yb) = (p.min.1.max(y0), p.max.1.min(y1));
         if ya > yb {
             return;
@@ -442,14 +471,14 @@ impl Frame {
         for y in ya..=yb {
             let py = y as f32 + 0.5;
             let row = ((y - y0) * self.width) as usize;
-            let qy = self.plane_of_pixel(0.0, py).y;
+            let qy = centres.y[y as usize];
             let [e0, e1, e2, e3] = edges.map(|e| e.along_row(py));
             for x in p.min.0..=p.max.0 {
                 let px = x as f32 + 0.5;
                 if !(e0.covers(px) & e1.covers(px) & e2.covers(px) & e3.covers(px)) {
                     continue;
                 }
-                let qx = self.plane_of_pixel(px, 0.0).x;
+                let qx = centres.x[x as usize];
                 let affine = p.a + p.b * qx + p.c * qy;
                 let z = if self.perspective {
                     if affine <= 0.0 {
