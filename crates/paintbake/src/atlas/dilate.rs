@@ -84,33 +84,6 @@ const NEIGHBOURS: [(isize, isize); 8] = [
 /// The ring of texels a dilation does not fill.
 const UNREACHED: u16 = u16::MAX;
 
-/// The ring a texel next to one of ring `d` is at most.
-#[inline]
-fn ring_step(d: u16) -> u16 {
-    d.saturating_add(1).min(UNREACHED - 1)
-}
-
-/// Lowers each texel of `row` to one more than its lowest of the three texels of `other`
-/// (the row above or below) it touches.
-fn take_row(row: &mut [u16], other: &[u16]) {
-    let width = row.len();
-    debug_assert!(other.len() >= width && width > 0);
-    let other = &other[..width];
-    if width == 1 {
-        row[0] = row[0].min(ring_step(other[0]));
-        return;
-    }
-    row[0] = row[0].min(ring_step(other[0]).min(ring_step(other[1])));
-    for x in 1..width - 1 {
-        let touching = ring_step(other[x - 1])
-            .min(ring_step(other[x]))
-            .min(ring_step(other[x + 1]));
-        row[x] = row[x].min(touching);
-    }
-    row[width - 1] =
-        row[width - 1].min(ring_step(other[width - 2]).min(ring_step(other[width - 1])));
-}
-
 impl DilationPlan {
     /// Plans the dilation of `filled` (see [`dilate`]).
     pub fn new(filled: &[bool], width: usize, height: usize, max_rings: Option<usize>) -> Self {
@@ -132,29 +105,54 @@ impl DilationPlan {
         }
         // Forward sweep: the neighbours above and to the left; backward sweep: those below
         // and to the right. With unit steps in all eight directions this is the exact
-        // chessboard distance. Each row takes the row before it first (three neighbours
-        // per texel, independent of one another, so that loop vectorises) and then its
-        // neighbour along the row, which depends on the texel just done. Taking the
-        // minimum in these two steps gives the very distances of one step per texel: the
-        // minimum does not depend on order, and the row before is final.
+        // chessboard distance.
+        let step = |d: u16| d.saturating_add(1).min(UNREACHED - 1);
         for y in 0..height {
-            let (before, rest) = ring.split_at_mut(y * width);
-            let row = &mut rest[..width];
-            if y > 0 {
-                take_row(row, &before[(y - 1) * width..]);
-            }
-            for x in 1..width {
-                row[x] = row[x].min(ring_step(row[x - 1]));
+            let row = y * width;
+            for x in 0..width {
+                let i = row + x;
+                let mut d = ring[i];
+                if d == 0 {
+                    continue;
+                }
+                if x > 0 {
+                    d = d.min(step(ring[i - 1]));
+                }
+                if y > 0 {
+                    let up = i - width;
+                    d = d.min(step(ring[up]));
+                    if x > 0 {
+                        d = d.min(step(ring[up - 1]));
+                    }
+                    if x + 1 < width {
+                        d = d.min(step(ring[up + 1]));
+                    }
+                }
+                ring[i] = d;
             }
         }
         for y in (0..height).rev() {
-            let (head, after) = ring.split_at_mut((y + 1) * width);
-            let row = &mut head[y * width..];
-            if y + 1 < height {
-                take_row(row, &after[..width]);
-            }
-            for x in (0..width - 1).rev() {
-                row[x] = row[x].min(ring_step(row[x + 1]));
+            let row = y * width;
+            for x in (0..width).rev() {
+                let i = row + x;
+                let mut d = ring[i];
+                if d == 0 {
+                    continue;
+                }
+                if x + 1 < width {
+                    d = d.min(step(ring[i + 1]));
+                }
+                if y + 1 < height {
+                    let down = i + width;
+                    d = d.min(step(ring[down]));
+                    if x > 0 {
+                        d = d.min(step(ring[down - 1]));
+                    }
+                    if x + 1 < width {
+                        d = d.min(step(ring[down + 1]));
+                    }
+                }
+                ring[i] = d;
             }
         }
         let limit = max_rings.map_or(UNREACHED as usize - 1, |m| m.min(UNREACHED as usize - 1));
