@@ -156,10 +156,13 @@ fn srgb8_table() -> &'static [f32; 256] {
 
 impl LinearImage {
     /// The image `levels` mip levels down: [`Self::half`] applied that many times (a copy
-    /// for none).
+    /// for none; otherwise the image itself is never copied).
     pub fn reduced(&self, levels: u32) -> LinearImage {
-        let mut image = self.clone();
-        for _ in 0..levels {
+        if levels == 0 {
+            return self.clone();
+        }
+        let mut image = self.half();
+        for _ in 1..levels {
             image = image.half();
         }
         image

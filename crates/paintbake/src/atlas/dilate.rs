@@ -182,8 +182,12 @@ impl DilationPlan {
                 *slot += 1;
             }
         }
+        // Serial, like the rest of the plan: the plan cache makes plans while other
+        // atlases wait for them, and a thread inside a rayon call steals other jobs while
+        // it waits for its own, which could be an atlas waiting for this very plan, on a
+        // machine of three threads or more: a deadlock.
         let sources = targets
-            .par_iter()
+            .iter()
             .map(|&t| {
                 let t = t as usize;
                 let (x, y) = (t % width, t / width);
@@ -263,7 +267,9 @@ type PlanSlot = std::sync::Arc<std::sync::OnceLock<std::sync::Arc<DilationPlan>>
 impl PlanCache {
     /// The plan for `filled` (a `resolution²` pattern), made once per pattern. The cache
     /// is locked only to find or add the pattern's slot; the plan is made outside the
-    /// lock, so that atlases of different patterns plan at the same time.
+    /// lock, so that atlases of different patterns plan at the same time. Making a plan
+    /// calls no rayon work ([`DilationPlan::new`] is serial), so the thread that makes it
+    /// never runs another atlas's job, one that might wait for this same slot, meanwhile.
     pub fn plan(&self, filled: &[bool], resolution: usize) -> std::sync::Arc<DilationPlan> {
         let slot = {
             let mut plans = self.plans.lock().expect("plan cache poisoned");
