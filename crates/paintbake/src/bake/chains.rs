@@ -5,12 +5,15 @@
 //! ([`crate::mips`], [`automatic_levels`]); from there on every atlas level L is baked
 //! afresh at resolution >> L from the paintings as they look at level L
 //! ([`PaintingImages::next_level`]: hand-painted images where given, reductions of the
-//! level above otherwise), so a hand-painted level replaces that painting's automatic
-//! down-sampling and the levels below it derive from it. The level bakes run inside the
-//! painting-major loop of [`super::bake_atlases`]: each painting's levels are derived
-//! once, while it is loaded, and added to every atlas's level sums.
+//! level above otherwise; the first baked level comes straight from the nearest painted
+//! one, [`PaintingImages::at_level`]), so a hand-painted level replaces that painting's
+//! automatic down-sampling and the levels below it derive from it. The level bakes run
+//! inside the painting-major loop of [`super::bake_atlases`]: each painting's levels are
+//! derived once, while it is loaded, and added to every atlas's level sums, all of them
+//! with one projection of the mesh ([`crate::visibility::ViewProjection`]).
 //!
 //! [`PaintingImages::next_level`]: crate::painting::PaintingImages::next_level
+//! [`PaintingImages::at_level`]: crate::painting::PaintingImages::at_level
 
 use glam::Vec4;
 use rayon::prelude::*;
