@@ -158,10 +158,11 @@ mod tests {
     ///
     /// A large vector's pages are advised (`hg`, whatever the system's huge page mode),
     /// allocated or zeroed; a small one's are not. With `keep_freed_blocks` in effect (the
-    /// allocator's first allocation ran it, before the tests started), a 16 MiB block comes from one of glibc's heaps, which keep freed blocks, and not from a
-    /// mapping of its own, which glibc unmaps when the block is freed (by default from
-    /// 128 KiB up, rising only with the blocks freed so far); glibc counts the bytes of
-    /// such mappings (`hblkhd`). The binary's other tests allocate far less at a time.
+    /// allocator's first allocation ran it, before the tests started), a 16 MiB block
+    /// comes from one of glibc's heaps, which keep freed blocks, and not from a mapping of
+    /// its own, which glibc unmaps when the block is freed (by default from 128 KiB up,
+    /// rising only with the blocks freed so far); glibc counts the bytes of such mappings
+    /// (`hblkhd`). The binary's other tests allocate far less at a time.
     #[test]
     fn large_blocks_are_advised_and_kept() {
         // The small block first, so that it cannot land in a large one's freed pages.
