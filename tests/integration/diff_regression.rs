@@ -386,7 +386,7 @@ fn gutter_changed() -> &'static PathBuf {
             .outcome
             .material(shifted_material())
             .expect("the shifted material was baked");
-        let presence = material.texels.presence();
+        let presence = material.texels(&golden.outcome.geometry).presence();
         let mut doc = Document::load(&golden.output).unwrap();
         let image = doc.json["images"]
             .as_array()
@@ -454,8 +454,7 @@ fn charts_agree_with_the_texels_the_bake_wrote() {
     let golden = golden();
     let report = diff(&golden.output, &golden.output, Criteria::default(), None);
     for bake in &golden.outcome.materials {
-        let presence = bake.texels.presence();
-        let written = presence.iter().filter(|&&v| v > 0.0).count();
+        let written = bake.baked.surface.iter().filter(|&&s| s).count();
         let atlas = report
             .atlases
             .iter()

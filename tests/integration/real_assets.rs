@@ -108,20 +108,15 @@ fn bake_fixture(case: &str, file: &str) -> Baked {
         .materials
         .iter()
         .map(|m| {
+            let texels = m.texels(&outcome.geometry);
             let all = measure(
                 &m.baked,
-                &m.texels,
+                texels,
                 &truth,
                 Some((&outcome.bvh, &outcome.geometry, &views)),
             );
-            let clear = seen_clearly(
-                &outcome.bvh,
-                &outcome.geometry,
-                &m.texels,
-                &views,
-                CLEARLY_DEG,
-            );
-            let clearly = measure_where(&m.baked, &m.texels, &truth, &clear);
+            let clear = seen_clearly(&outcome.bvh, &outcome.geometry, texels, &views, CLEARLY_DEG);
+            let clearly = measure_where(&m.baked, texels, &truth, &clear);
             (m.atlas.name.clone(), all, clearly)
         })
         .collect();

@@ -139,8 +139,23 @@ pub fn painting_role(scene: &Scene, index: usize) -> PaintingRole {
 pub struct MaterialBake {
     pub atlas: MaterialAtlas,
     pub triangles: AtlasTriangles,
-    pub texels: TexelGeometry,
     pub baked: Baked,
+    /// The texel geometry of the bake, made again when asked for ([`Self::texels`]). It is
+    /// the largest thing a bake makes besides its atlases (48 bytes per surface texel, 2.6
+    /// GB at 8192²) and nothing after the bake needs it, so the bake drops it before the
+    /// export instead of holding it to the end; rasterising is deterministic, so the
+    /// texels made again are the ones the bake used.
+    texels: std::sync::OnceLock<TexelGeometry>,
+}
+
+impl MaterialBake {
+    /// The material's texels at the bake's resolution; `geometry` is the bake's own
+    /// ([`BakeOutput::geometry`]).
+    pub fn texels(&self, geometry: &WorldGeometry) -> &TexelGeometry {
+        self.texels.get_or_init(|| {
+            TexelGeometry::rasterize_atlas(geometry, self.baked.resolution, &self.triangles)
+        })
+    }
 }
 
 /// Seconds per stage of [`bake_document`].
@@ -314,26 +329,30 @@ pub fn bake_document_from(
     }
     let geometry = mesh.world();
 
-    let mut rasterized = Vec::with_capacity(atlas_report.materials.len());
-    for material in &atlas_report.materials {
+    let triangles: Vec<AtlasTriangles> = atlas_report
+        .materials
+        .iter()
+        .map(|material| AtlasTriangles::of_material(&mesh, &geometry, material))
+        .collect();
+    let mut atlases = Vec::with_capacity(triangles.len());
+    for (material, triangles) in atlas_report.materials.iter().zip(&triangles) {
         on_stage(&format!("rasterising material '{}'", material.name));
         let t = Instant::now();
-        let triangles = AtlasTriangles::of_material(&mesh, &geometry, material);
-        let texels = TexelGeometry::rasterize_atlas(&geometry, settings.resolution, &triangles);
+        let texels = TexelGeometry::rasterize_atlas(&geometry, settings.resolution, triangles);
         times.rasterize += t.elapsed().as_secs_f64();
-        rasterized.push((triangles, texels));
+        atlases.push((triangles, texels));
     }
     on_stage("baking the paintings");
     let t = Instant::now();
     let cpu = bake::process_cpu_seconds();
-    let atlases: Vec<(&AtlasTriangles, &TexelGeometry)> =
-        rasterized.iter().map(|(a, t)| (a, t)).collect();
+    // The bake takes the texels and drops them as soon as it is done with them; callers
+    // that want them later make them again ([`MaterialBake::texels`]).
     let (baked, stream_times) = bake::bake_atlases(
         &geometry,
         &bvh,
         source,
         &settings.bake,
-        &atlases,
+        atlases,
         Some(&visibility),
     )?;
     drop(visibility);
@@ -344,13 +363,11 @@ pub fn bake_document_from(
         .map_or(0.0, |(a, b)| b - a);
     times.bake_cpu = visibility_cpu + bake_cpu - stream_times.images_cpu;
     let mut materials = Vec::with_capacity(atlas_report.materials.len());
-    for ((material, (triangles, texels)), baked) in
-        atlas_report.materials.iter().zip(rasterized).zip(baked)
-    {
-        if texels.overlapping_texels > 0 {
+    for ((material, triangles), baked) in atlas_report.materials.iter().zip(triangles).zip(baked) {
+        if baked.stats.overlapping_texels > 0 {
             warnings.push(format!(
                 "material '{}': {} texels are claimed by overlapping UV triangles; such texels show only one of them",
-                material.name, texels.overlapping_texels
+                material.name, baked.stats.overlapping_texels
             ));
         }
         if baked.stats.covered_texels == 0 {
@@ -369,8 +386,8 @@ pub fn bake_document_from(
         materials.push(MaterialBake {
             atlas: material.clone(),
             triangles,
-            texels,
             baked,
+            texels: std::sync::OnceLock::new(),
         });
     }
 

@@ -485,9 +485,11 @@ fn blender_peer(
         views: Vec::new(),
         weight: vec![0.0; size],
         covered: peer_covered,
+        // The peer bakes onto the same atlas.
+        surface: material.baked.surface.clone(),
         stats: Default::default(),
     };
-    let texels = &material.texels;
+    let texels = material.texels(&outcome.geometry);
     let at = |t: &crate::atlas::Texel| (t.y * resolution + t.x) as usize;
     let common: Vec<bool> = texels
         .texels

@@ -65,24 +65,22 @@ pub fn normal_map(
             (false, false) => 0.0,
         }
     };
-    let encoded: Vec<Vec4> = texels
-        .texels
-        .par_iter()
-        .map(|texel| {
-            let Some((grad_u, grad_v)) = gradients[texel.triangle as usize] else {
-                return FLAT;
-            };
-            let (x, y) = (texel.x as i64, texel.y as i64);
-            // Per unit of u and v: one texel is 1/res of the atlas.
-            let h_u = derivative(x, y, 1, 0) * res as f32;
-            let h_v = derivative(x, y, 0, 1) * res as f32;
-            let n = texel.normal;
-            let perturbed = (n - (h_u * grad_u + h_v * grad_v)).normalize_or(n);
-            let frame = decoding_frame(geometry, texel.triangle, texel.bary, n);
-            encode(frame, perturbed)
-        })
-        .collect();
-    filled_atlas(texels, FLAT, |i| Some(encoded[i]))
+    let encoded = |texel: &crate::atlas::Texel| -> Vec4 {
+        let Some((grad_u, grad_v)) = gradients[texel.triangle as usize] else {
+            return FLAT;
+        };
+        let (x, y) = (texel.x as i64, texel.y as i64);
+        // Per unit of u and v: one texel is 1/res of the atlas.
+        let h_u = derivative(x, y, 1, 0) * res as f32;
+        let h_v = derivative(x, y, 0, 1) * res as f32;
+        let n = texel.normal;
+        let perturbed = (n - (h_u * grad_u + h_v * grad_v)).normalize_or(n);
+        let frame = decoding_frame(geometry, texel.triangle, texel.bary, n);
+        encode(frame, perturbed)
+    };
+    // Encoded straight into the atlas, band by band: a buffer of every texel's encoding
+    // first would be another 0.9 GB at 8192².
+    filled_atlas(texels, FLAT, |i| Some(encoded(&texels.texels[i])))
 }
 
 /// World-space gradients of u and v over triangle `t`: the vectors in its plane whose dot

@@ -12,13 +12,13 @@
 use glam::Vec4;
 use rayon::prelude::*;
 
-use crate::atlas::dilate::PlanCache;
+use crate::atlas::dilate::{FillValue, PlanCache};
 
-/// One level of a chain: `size × size` texels, row-major.
+/// One level of a chain: `size × size` texels (colours, or one channel), row-major.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Level {
+pub struct Level<T = Vec4> {
     pub size: u32,
-    pub texels: Vec<Vec4>,
+    pub texels: Vec<T>,
 }
 
 /// The size of level `level` of a `size`-texel atlas (halved, at least 1), as GPUs do.
@@ -40,15 +40,15 @@ pub fn reduce(texels: &[Vec4], weight: &[f32], size: u32) -> (Vec<Vec4>, Vec<f32
 
 /// [`reduce`] with dilation plans shared through `plans`: atlases reduced by the same
 /// weights (the shade levels of one bake) fill the same texels in the same order.
-pub fn reduce_planned(
-    texels: &[Vec4],
+pub fn reduce_planned<T: FillValue>(
+    texels: &[T],
     weight: &[f32],
     size: u32,
     plans: &PlanCache,
-) -> (Vec<Vec4>, Vec<f32>) {
+) -> (Vec<T>, Vec<f32>) {
     let next = level_size(size, 1);
     let (s, n) = (size as usize, next as usize);
-    let mut out = vec![Vec4::ZERO; n * n];
+    let mut out = vec![T::ZERO; n * n];
     let mut out_weight = vec![0f32; n * n];
     let mut filled = vec![false; n * n];
     // Rows are independent; each coarser texel reads only its own four children.
@@ -58,7 +58,7 @@ pub fn reduce_planned(
         .enumerate()
         .for_each(|(y, ((out, out_weight), filled))| {
             for x in 0..n {
-                let mut sum = Vec4::ZERO;
+                let mut sum = T::ZERO;
                 let mut total = 0.0;
                 for (cx, cy) in [
                     (2 * x, 2 * y),
@@ -69,7 +69,7 @@ pub fn reduce_planned(
                     // A 1-texel-wide level reduces to itself along that axis.
                     let (cx, cy) = (cx.min(s - 1), cy.min(s - 1));
                     let w = weight[cy * s + cx];
-                    sum += texels[cy * s + cx] * w;
+                    sum = sum + texels[cy * s + cx] * w;
                     total += w;
                 }
                 out_weight[x] = total / 4.0;
@@ -129,14 +129,14 @@ pub fn coverage_levels_below(
 
 /// [`coverage_levels_below`] with dilation plans shared through `plans` (see
 /// [`reduce_planned`]).
-pub fn coverage_levels_below_planned(
-    texels: &[Vec4],
+pub fn coverage_levels_below_planned<T: FillValue>(
+    texels: &[T],
     weight: &[f32],
     size: u32,
     levels: u32,
     plans: &PlanCache,
-) -> Vec<Level> {
-    let mut chain: Vec<Level> = Vec::new();
+) -> Vec<Level<T>> {
+    let mut chain: Vec<Level<T>> = Vec::new();
     let mut current_weight: Option<Vec<f32>> = None;
     loop {
         let (top, top_size) = match chain.last() {

@@ -124,9 +124,10 @@ impl Outcome {
         &self.materials[0].baked
     }
 
-    /// The first painted material's texels.
+    /// The first painted material's texels (made again on first use, see
+    /// [`MaterialBake::texels`]).
     pub fn texels(&self) -> &TexelGeometry {
-        &self.materials[0].texels
+        self.materials[0].texels(&self.geometry)
     }
 
     /// The painted material called `name`.

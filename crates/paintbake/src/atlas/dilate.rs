@@ -11,6 +11,29 @@ use rayon::prelude::*;
 
 use super::TexelGeometry;
 
+/// A value an atlas holds that dilation and mip reduction can average: a colour, or one
+/// channel. Both do the same arithmetic on either, lane by lane (glam's `Vec4` adds,
+/// scales and divides each lane as `f32` does), so a channel filled on its own has the
+/// bits it would have as one lane of a colour, at a quarter of the memory.
+pub trait FillValue:
+    Copy
+    + Send
+    + Sync
+    + std::ops::Add<Output = Self>
+    + std::ops::Mul<f32, Output = Self>
+    + std::ops::Div<f32, Output = Self>
+{
+    const ZERO: Self;
+}
+
+impl FillValue for Vec4 {
+    const ZERO: Self = Vec4::ZERO;
+}
+
+impl FillValue for f32 {
+    const ZERO: Self = 0.0;
+}
+
 /// Calls `f` with every in-bounds 8-neighbour of texel `i`, rows from the top, left to
 /// right: a fixed order, so sums over neighbours round the same on every run (the order
 /// [`NEIGHBOURS`] lists; the tests' reference fill uses it).
@@ -30,8 +53,8 @@ fn for_each_neighbour(i: usize, width: usize, height: usize, mut f: impl FnMut(u
 
 /// Fills every texel with `filled[i] == false` that is connected to a filled texel within
 /// `max_rings` rings (all of them when `None`). Returns how many texels were filled.
-pub fn dilate(
-    values: &mut [Vec4],
+pub fn dilate<T: FillValue>(
+    values: &mut [T],
     filled: &mut [bool],
     width: usize,
     height: usize,
@@ -216,15 +239,15 @@ impl DilationPlan {
 
     /// Fills the planned texels of `values`: each takes the mean of its neighbours of
     /// lower rings, summed in the fixed neighbour order.
-    pub fn apply(&self, values: &mut [Vec4]) {
+    pub fn apply<T: FillValue>(&self, values: &mut [T]) {
         let w = self.width as isize;
         let offsets = NEIGHBOURS.map(|(dx, dy)| dy * w + dx);
         for (&t, &mask) in self.targets.iter().zip(&self.sources) {
             let t = t as isize;
-            let mut sum = Vec4::ZERO;
+            let mut sum = T::ZERO;
             for (bit, offset) in offsets.iter().enumerate() {
                 if mask & (1 << bit) != 0 {
-                    sum += values[(t + offset) as usize];
+                    sum = sum + values[(t + offset) as usize];
                 }
             }
             values[t as usize] = sum / mask.count_ones() as f32;
@@ -244,11 +267,11 @@ impl DilationPlan {
 /// An atlas with `value(i)` at texel i where it is defined, filled from the defined texels
 /// outwards over uncovered surface texels and the whole gutter, so filtering never shows
 /// holes; `fallback` where nothing at all was defined.
-pub fn filled_atlas(
+pub fn filled_atlas<T: FillValue>(
     texels: &TexelGeometry,
-    fallback: Vec4,
-    value: impl Fn(usize) -> Option<Vec4> + Sync,
-) -> Vec<Vec4> {
+    fallback: T,
+    value: impl Fn(usize) -> Option<T> + Sync,
+) -> Vec<T> {
     filled_atlas_planned(texels, fallback, value, &PlanCache::default())
 }
 
@@ -290,16 +313,59 @@ impl PlanCache {
 }
 
 /// [`filled_atlas`] with dilation plans shared through `cache`.
-pub fn filled_atlas_planned(
+pub fn filled_atlas_planned<T: FillValue>(
     texels: &TexelGeometry,
-    fallback: Vec4,
-    value: impl Fn(usize) -> Option<Vec4> + Sync,
+    fallback: T,
+    value: impl Fn(usize) -> Option<T> + Sync,
     cache: &PlanCache,
-) -> Vec<Vec4> {
+) -> Vec<T> {
     let resolution = texels.resolution as usize;
     let (mut atlas, filled) = defined_values(texels, fallback, value);
     cache.plan(&filled, resolution).apply(&mut atlas);
     atlas
+}
+
+/// [`filled_atlas_planned`] made in the buffer of the values it is made from: `values[i]`
+/// belongs to texel i, and `define` turns it into the atlas's value there (or leaves the
+/// texel undefined). The buffer grows to the atlas and is rewritten in place, so the atlas
+/// never exists beside the values: at 8192² those are 0.9 GB per atlas, and a bake that
+/// made its five colour atlases from separate buffers held both at once.
+///
+/// Texels are in row-major order, so texel i's atlas position is at least i. Walking the
+/// texels from the last, each write lands at or after the texel being read and beyond
+/// every texel not yet read, so nothing is overwritten before it is read. The walk is
+/// serial (each position depends on the order); the bake makes several atlases at once.
+pub fn filled_atlas_in_place<T: FillValue>(
+    texels: &TexelGeometry,
+    mut values: Vec<T>,
+    fallback: T,
+    define: impl Fn(T) -> Option<T>,
+    cache: &PlanCache,
+) -> Vec<T> {
+    let resolution = texels.resolution as usize;
+    let size = resolution * resolution;
+    assert_eq!(values.len(), texels.texels.len(), "one value per texel");
+    values.reserve_exact(size - values.len());
+    values.resize(size, fallback);
+    let mut filled = vec![false; size];
+    // Positions from `next` on are written.
+    let mut next = size;
+    for (i, texel) in texels.texels.iter().enumerate().rev() {
+        let at = texel.y as usize * resolution + texel.x as usize;
+        let value = values[i];
+        values[at + 1..next].fill(fallback);
+        values[at] = match define(value) {
+            Some(v) => {
+                filled[at] = true;
+                v
+            }
+            None => fallback,
+        };
+        next = at;
+    }
+    values[..next].fill(fallback);
+    cache.plan(&filled, resolution).apply(&mut values);
+    values
 }
 
 /// Rows of the atlas per unit of parallel work in [`defined_values`] and in the bake's
@@ -310,13 +376,13 @@ pub const BAND_ROWS: usize = 16;
 /// which texels are defined. Filled band by band in parallel, straight into the atlas (no
 /// second atlas-sized buffer, a gigabyte at 8192²): on one core the fill was half the time
 /// of making an atlas at 2048².
-fn defined_values(
+fn defined_values<T: FillValue>(
     texels: &TexelGeometry,
-    fallback: Vec4,
-    value: impl Fn(usize) -> Option<Vec4> + Sync,
-) -> (Vec<Vec4>, Vec<bool>) {
+    fallback: T,
+    value: impl Fn(usize) -> Option<T> + Sync,
+) -> (Vec<T>, Vec<bool>) {
     let resolution = texels.resolution as usize;
-    let mut atlas: Vec<Vec4> = vec![fallback; resolution * resolution];
+    let mut atlas: Vec<T> = vec![fallback; resolution * resolution];
     let mut filled = vec![false; resolution * resolution];
     let band = BAND_ROWS * resolution.max(1);
     atlas
@@ -416,6 +482,62 @@ mod tests {
         let mut got = values.clone();
         DilationPlan::new(&filled, w, h, None).apply(&mut got);
         assert_eq!(got, expected, "bit-identical to the breadth-first fill");
+    }
+
+    /// The bake fills its one-channel atlases (shininess, height, view masks) as `f32`:
+    /// each must come out as the bits of that channel filled as a lane of a colour.
+    #[test]
+    fn a_channel_filled_alone_has_the_bits_of_its_lane_in_a_colour_fill() {
+        let (w, h) = (23, 17);
+        let filled: Vec<bool> = (0..w * h).map(|i| i % 11 == 3 || i % 13 == 0).collect();
+        let colours: Vec<Vec4> = (0..w * h)
+            .map(|i| Vec4::new(i as f32 / 7.0, 1.0 / (i as f32 + 3.0), 0.1, 1.0))
+            .collect();
+        let plan = DilationPlan::new(&filled, w, h, None);
+        let mut colour_fill = colours.clone();
+        plan.apply(&mut colour_fill);
+        for lane in 0..2 {
+            let mut channel: Vec<f32> = colours.iter().map(|c| c[lane]).collect();
+            plan.apply(&mut channel);
+            let from_colour: Vec<u32> = colour_fill.iter().map(|c| c[lane].to_bits()).collect();
+            let alone: Vec<u32> = channel.iter().map(|v| v.to_bits()).collect();
+            assert_eq!(alone, from_colour, "lane {lane}");
+        }
+        assert!(plan.len() > (w * h) / 2, "most of the atlas is filled");
+    }
+
+    /// The atlas made in its values' own buffer is the atlas made beside them, to the
+    /// bit, on a real rasterisation (charts, gutters, rows with no texel at all).
+    #[test]
+    fn an_atlas_made_in_place_is_the_atlas_made_beside_its_values() {
+        let geometry = crate::demo::scale_mesh(2000).world();
+        for resolution in [37, 64] {
+            let texels = TexelGeometry::rasterize(&geometry, resolution);
+            let values: Vec<Vec4> = (0..texels.texels.len())
+                .map(|i| Vec4::new(i as f32, (i % 5) as f32, 0.5, (i % 3) as f32))
+                .collect();
+            let define = |v: Vec4| (v.w > 0.0).then(|| v / v.w);
+            let fallback = Vec4::splat(0.25);
+            let beside = filled_atlas_planned(
+                &texels,
+                fallback,
+                |i| define(values[i]),
+                &PlanCache::default(),
+            );
+            let in_place = filled_atlas_in_place(
+                &texels,
+                values.clone(),
+                fallback,
+                define,
+                &PlanCache::default(),
+            );
+            let bits = |a: &[Vec4]| -> Vec<[u32; 4]> {
+                a.iter().map(|v| v.to_array().map(f32::to_bits)).collect()
+            };
+            assert_eq!(bits(&in_place), bits(&beside), "{resolution}²");
+            let gutter = texels.surface().iter().filter(|&&s| !s).count();
+            assert!(gutter > 0 && texels.texels.len() > 100, "a real atlas");
+        }
     }
 
     /// Atlases one texel wide or tall, where a row has no texel on one side or the other.

@@ -216,6 +216,11 @@ impl TexelGeometry {
         (i != NONE).then(|| &self.texels[i as usize])
     }
 
+    /// Per atlas position: whether it holds a surface texel (interior or rim).
+    pub fn surface(&self) -> Vec<bool> {
+        self.index.iter().map(|&i| i != NONE).collect()
+    }
+
     /// 1 for atlas positions that hold a surface texel (interior or rim), 0 for the gutter.
     pub fn presence(&self) -> Vec<f32> {
         self.index

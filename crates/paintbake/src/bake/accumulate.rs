@@ -11,7 +11,7 @@ use super::prepared::{Prepared, TexelFrames};
 use super::stream::PaintingSummary;
 use super::tiles::{LevelRule, TileContext, base_tile, view_tile};
 use super::{BakeOptions, BakeStats, Baked, PaintingStats, ShadeAtlas};
-use crate::atlas::dilate::{BAND_ROWS, PlanCache, filled_atlas_planned};
+use crate::atlas::dilate::{BAND_ROWS, PlanCache, filled_atlas_in_place};
 use crate::atlas::{Texel, TexelGeometry};
 use crate::mesh::WorldGeometry;
 use crate::visibility::SceneBvh;
@@ -63,14 +63,20 @@ const RUN_TEXELS: usize = 2048;
 /// One atlas's running sums: per surface point (texels, then their instance copies)
 /// Σ m_j × premultiplied t_j(d) per shade level (alpha: Σ m_j α_j(d)), Σ m_j, and the
 /// shininess, height and view-painting sums when the bake has them.
+///
+/// Each shade level (and each shade of a view painting) has a buffer of its own, so that
+/// finishing the atlases can drop a level's sums as soon as its atlas is made: at 8192²
+/// one level's sums are 0.9 GB, and holding every level's until the last atlas existed
+/// was most of the bake's peak.
 pub(super) struct Accumulator {
-    level_count: usize,
-    sums: Vec<Vec4>,
+    /// Per shade level, per point.
+    sums: Vec<Vec<Vec4>>,
     weight: Vec<f32>,
     shininess: Vec<Vec2>,
     height: Vec<Vec2>,
     view_masks: Vec<Vec<f32>>,
-    view_values: Vec<Vec<Vec4>>,
+    /// Per view painting, per shade of that painting, per point.
+    view_values: Vec<Vec<Vec<Vec4>>>,
     frames: TexelFrames,
     stats: Vec<PaintingStats>,
     rays: u64,
@@ -84,10 +90,8 @@ impl Accumulator {
         texels: &TexelGeometry,
     ) -> Self {
         let n = texels.texels.len() + texels.copies.len();
-        let level_count = layout.levels.len();
         Accumulator {
-            level_count,
-            sums: vec![Vec4::ZERO; n * level_count],
+            sums: layout.levels.iter().map(|_| vec![Vec4::ZERO; n]).collect(),
             weight: vec![0.0; n],
             shininess: vec![Vec2::ZERO; if layout.with_shininess { n } else { 0 }],
             height: vec![Vec2::ZERO; if layout.with_bump { n } else { 0 }],
@@ -95,7 +99,7 @@ impl Accumulator {
             view_values: layout
                 .view_shades
                 .iter()
-                .map(|&s| vec![Vec4::ZERO; n * s])
+                .map(|&s| (0..s).map(|_| vec![Vec4::ZERO; n]).collect())
                 .collect(),
             frames: TexelFrames::new(geometry, texels.resolution),
             stats: paintings
@@ -162,7 +166,6 @@ impl Accumulator {
                 options,
             })
             .collect();
-        let level_count = self.level_count;
         let mut painted = vec![0usize; batch.len()];
         let mut busy = vec![0f64; batch.len()];
         // The texels, then their instance copies, each with its own slice of the sums.
@@ -172,27 +175,20 @@ impl Accumulator {
             }
             let end = first + points.len();
             let runs = points.len().div_ceil(RUN_TEXELS);
-            let sums = self.sums[first * level_count..end * level_count]
-                .chunks_mut(RUN_TEXELS * level_count);
+            let sums = split_columns(&mut self.sums, first, end, runs);
             let weight = self.weight[first..end].chunks_mut(RUN_TEXELS);
             let shininess = split_runs(&mut self.shininess, first, end, runs);
             let height = split_runs(&mut self.height, first, end, runs);
-            let mut views: Vec<Vec<(&mut [f32], &mut [Vec4])>> =
-                (0..runs).map(|_| Vec::new()).collect();
-            for (slot, (masks, values)) in self
-                .view_masks
-                .iter_mut()
-                .zip(self.view_values.iter_mut())
-                .enumerate()
-            {
-                let shades = layout.view_shades[slot];
+            let mut views: Vec<Vec<ViewRun>> = (0..runs).map(|_| Vec::new()).collect();
+            for (masks, values) in self.view_masks.iter_mut().zip(self.view_values.iter_mut()) {
                 let masks = masks[first..end].chunks_mut(RUN_TEXELS);
-                let values = values[first * shades..end * shades].chunks_mut(RUN_TEXELS * shades);
+                let values = split_columns(values, first, end, runs);
                 for (run, pair) in views.iter_mut().zip(masks.zip(values)) {
                     run.push(pair);
                 }
             }
             let run_sums: Vec<RunSums> = sums
+                .into_iter()
                 .zip(weight)
                 .zip(shininess)
                 .zip(height)
@@ -218,7 +214,7 @@ impl Accumulator {
                             None => base_tile(
                                 painting,
                                 &context,
-                                sums.sums,
+                                &mut sums.sums,
                                 sums.weight,
                                 sums.shininess.as_deref_mut(),
                                 sums.height
@@ -258,7 +254,10 @@ impl Accumulator {
     }
 
     /// The finished atlases: instance copies folded into their texels, then per level the
-    /// normalised sums, filled over uncovered texels and dilated over the gutter.
+    /// normalised sums, filled over uncovered texels and dilated over the gutter. Every
+    /// buffer of sums is dropped as soon as the atlases made from it exist, and the colour
+    /// and mask atlases are made in their sums' own buffers
+    /// ([`filled_atlas_in_place`]).
     pub(super) fn finish(
         mut self,
         layout: &Layout,
@@ -267,52 +266,46 @@ impl Accumulator {
         texels: &TexelGeometry,
         options: &BakeOptions,
     ) -> Baked {
-        let level_count = self.level_count;
         let texel_count = texels.texels.len();
-        let (with_shininess, with_bump) = (layout.with_shininess, layout.with_bump);
         // Instance copies add to the texel they copy; from here on only the texels count.
         if !texels.copies.is_empty() {
+            let fold = |values: &mut Vec<Vec4>| {
+                for (c, &owner) in texels.copy_of.iter().enumerate() {
+                    let add = values[texel_count + c];
+                    values[owner as usize] += add;
+                }
+                values.truncate(texel_count);
+            };
+            self.sums.iter_mut().for_each(fold);
             for (c, &owner) in texels.copy_of.iter().enumerate() {
                 let (from, to) = (texel_count + c, owner as usize);
-                for l in 0..level_count {
-                    let add = self.sums[from * level_count + l];
-                    self.sums[to * level_count + l] += add;
-                }
                 let add = self.weight[from];
                 self.weight[to] += add;
-                if with_shininess {
+                if layout.with_shininess {
                     let add = self.shininess[from];
                     self.shininess[to] += add;
                 }
-                if with_bump {
+                if layout.with_bump {
                     let add = self.height[from];
                     self.height[to] += add;
                 }
-                for (slot, (mask, values)) in self
-                    .view_masks
-                    .iter_mut()
-                    .zip(self.view_values.iter_mut())
-                    .enumerate()
-                {
-                    let shades = layout.view_shades[slot];
+                for mask in &mut self.view_masks {
                     let add = mask[from];
                     mask[to] = (mask[to] + add).min(1.0);
-                    for s in 0..shades {
-                        let add = values[from * shades + s];
-                        values[to * shades + s] += add;
-                    }
                 }
             }
-            self.sums.truncate(texel_count * level_count);
             self.weight.truncate(texel_count);
+            self.view_masks
+                .iter_mut()
+                .for_each(|mask| mask.truncate(texel_count));
+            self.view_values.iter_mut().flatten().for_each(fold);
         }
-        let sums = &self.sums;
         let default_shininess = options.shininess / 255.0;
         let resolution = texels.resolution;
         let size = (resolution * resolution) as usize;
         let mut covered = vec![false; size];
         let mut atlas_weight = vec![0f32; size];
-        let weight = &self.weight;
+        let (sums, weight) = (&self.sums, &self.weight);
         let band = BAND_ROWS * resolution as usize;
         // Per band of rows: (covered, uncovered) interior texels.
         let (covered_count, uncovered) = covered
@@ -322,9 +315,7 @@ impl Accumulator {
             .map(|(b, (covered, atlas_weight))| {
                 let mut counts = (0, 0);
                 for (i, t, at) in texels.band(b, BAND_ROWS) {
-                    let is_covered = sums[i * level_count..(i + 1) * level_count]
-                        .iter()
-                        .any(|s| s.w > options.min_weight);
+                    let is_covered = sums.iter().any(|level| level[i].w > options.min_weight);
                     if t.interior {
                         if is_covered {
                             counts.0 += 1;
@@ -338,18 +329,19 @@ impl Accumulator {
                 counts
             })
             .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        drop(std::mem::take(&mut self.weight));
 
         let plans = PlanCache::default();
         let levels = layout
             .levels
             .par_iter()
-            .enumerate()
-            .map(|(level, &shade)| {
-                let atlas = filled_atlas_planned(
+            .zip(std::mem::take(&mut self.sums))
+            .map(|(&shade, sums)| {
+                let atlas = filled_atlas_in_place(
                     texels,
+                    sums,
                     Vec3::splat(0.5).extend(1.0),
-                    |i| {
-                        let sum = sums[i * level_count + level];
+                    |sum| {
                         (sum.w > options.min_weight).then(|| (sum.truncate() / sum.w).extend(1.0))
                     },
                     &plans,
@@ -361,37 +353,34 @@ impl Accumulator {
                 }
             })
             .collect();
-        drop(self.sums);
 
-        let shininess = with_shininess.then(|| {
-            scalar_atlas(
-                texels,
-                &self.shininess,
-                default_shininess,
-                options.min_weight,
-                &plans,
-            )
+        let shininess = layout.with_shininess.then(|| {
+            let sums = std::mem::take(&mut self.shininess);
+            scalar_atlas(texels, &sums, default_shininess, options.min_weight, &plans)
         });
-        let height =
-            with_bump.then(|| scalar_atlas(texels, &self.height, 0.0, options.min_weight, &plans));
+        let height = layout.with_bump.then(|| {
+            let sums = std::mem::take(&mut self.height);
+            scalar_atlas(texels, &sums, 0.0, options.min_weight, &plans)
+        });
         let normals = height
             .as_ref()
             .map(|height| crate::bump::normal_map(geometry, texels, height, options.bump_depth));
 
         // Each view painting's sums are dropped as soon as its atlases are made.
-        let view_sums: Vec<(Vec<f32>, Vec<Vec4>)> =
-            self.view_masks.into_iter().zip(self.view_values).collect();
+        let view_sums: Vec<(Vec<f32>, Vec<Vec<Vec4>>)> = std::mem::take(&mut self.view_masks)
+            .into_iter()
+            .zip(std::mem::take(&mut self.view_values))
+            .collect();
         let jobs: Vec<_> = paintings
             .iter()
             .zip(&layout.view_slot)
-            .filter_map(|(p, slot)| slot.map(|s| (p, s)))
+            .filter(|(_, slot)| slot.is_some())
+            .map(|(p, _)| p)
             .zip(view_sums)
             .collect();
         let views = jobs
             .into_par_iter()
-            .map(|((p, slot), (masks, values))| {
-                view_atlas(p, texels, &masks, &values, layout.view_shades[slot], &plans)
-            })
+            .map(|(p, (masks, values))| view_atlas(p, texels, masks, values, &plans))
             .collect();
 
         let surface = covered_count + uncovered;
@@ -404,6 +393,7 @@ impl Accumulator {
             views,
             weight: atlas_weight,
             covered,
+            surface: texels.surface(),
             stats: BakeStats {
                 surface_texels: surface,
                 covered_texels: covered_count,
@@ -422,14 +412,18 @@ impl Accumulator {
     }
 }
 
-/// One run's slices of an accumulator's sums: per view painting its masks and values.
+/// One run's slices of an accumulator's sums: per shade level its sums, and per view
+/// painting its masks and per shade its values.
 struct RunSums<'a> {
-    sums: &'a mut [Vec4],
+    sums: Vec<&'a mut [Vec4]>,
     weight: &'a mut [f32],
     shininess: Option<&'a mut [Vec2]>,
     height: Option<&'a mut [Vec2]>,
-    views: Vec<(&'a mut [f32], &'a mut [Vec4])>,
+    views: Vec<ViewRun<'a>>,
 }
+
+/// One run's slices of a view painting's sums: its masks, and per shade its values.
+type ViewRun<'a> = (&'a mut [f32], Vec<&'a mut [Vec4]>);
 
 /// What every run of one painting's pass shares.
 struct Shared<'a> {
@@ -457,6 +451,28 @@ impl Shared<'_> {
             default_shininess: self.options.shininess / 255.0,
         }
     }
+}
+
+/// Per run of `RUN_TEXELS` points of `first..end`, its slice of each of `columns` (the
+/// buffers of one kind of sum, a level or a shade each).
+fn split_columns<T>(
+    columns: &mut [Vec<T>],
+    first: usize,
+    end: usize,
+    runs: usize,
+) -> Vec<Vec<&mut [T]>> {
+    let mut split: Vec<Vec<&mut [T]>> = (0..runs)
+        .map(|_| Vec::with_capacity(columns.len()))
+        .collect();
+    for column in columns {
+        for (run, slice) in split
+            .iter_mut()
+            .zip(column[first..end].chunks_mut(RUN_TEXELS))
+        {
+            run.push(slice);
+        }
+    }
+    split
 }
 
 /// Per run of `RUN_TEXELS` points of `first..end`, its slice of `values`, or `None` for

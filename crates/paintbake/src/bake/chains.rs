@@ -15,34 +15,38 @@
 //! [`PaintingImages::next_level`]: crate::painting::PaintingImages::next_level
 //! [`PaintingImages::at_level`]: crate::painting::PaintingImages::at_level
 
-use glam::Vec4;
 use rayon::prelude::*;
 
 use super::Baked;
-use crate::atlas::TexelGeometry;
-use crate::atlas::dilate::PlanCache;
+use crate::atlas::dilate::{FillValue, PlanCache};
 
 /// The automatic coverage-weighted levels above the first hand-painted one. The shade
 /// levels share their weights and so their dilation plans; a view painting's mask and
 /// levels are reduced alongside.
-pub(super) fn automatic_levels(texels: &TexelGeometry, baked: &mut Baked, first: u32) {
+pub(super) fn automatic_levels(baked: &mut Baked, first: u32) {
     let res = baked.resolution;
     let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
     let plans = PlanCache::default();
-    let automatic = |level0: &[Vec4], weight: &[f32], plans: &PlanCache| -> Vec<Vec<Vec4>> {
+    fn automatic<T: FillValue>(
+        level0: &[T],
+        weight: &[f32],
+        res: u32,
+        first: u32,
+        plans: &PlanCache,
+    ) -> Vec<Vec<T>> {
         crate::mips::coverage_levels_below_planned(level0, weight, res, first, plans)
             .into_iter()
             .take(first.saturating_sub(1) as usize)
             .map(|l| l.texels)
             .collect()
-    };
-    let surface = texels.presence();
+    }
+    let surface: Vec<f32> = baked.surface.iter().map(|&s| s as u8 as f32).collect();
     let (levels, views) = (&mut baked.levels, &mut baked.views);
     rayon::join(
         || {
-            levels
-                .par_iter_mut()
-                .for_each(|level| level.mips = automatic(&level.texels, &coverage, &plans))
+            levels.par_iter_mut().for_each(|level| {
+                level.mips = automatic(&level.texels, &coverage, res, first, &plans)
+            })
         },
         || {
             views.par_iter_mut().for_each(|view| {
@@ -50,16 +54,10 @@ pub(super) fn automatic_levels(texels: &TexelGeometry, baked: &mut Baked, first:
                 let view_plans = PlanCache::default();
                 let (mask, levels) = (&view.mask, &mut view.levels);
                 let (mask_mips, ()) = rayon::join(
-                    || {
-                        let mask: Vec<Vec4> = mask.iter().map(|&m| Vec4::splat(m)).collect();
-                        automatic(&mask, &surface, &PlanCache::default())
-                            .into_iter()
-                            .map(|l| l.iter().map(|v| v.x).collect())
-                            .collect()
-                    },
+                    || automatic(mask, &surface, res, first, &PlanCache::default()),
                     || {
                         levels.par_iter_mut().for_each(|level| {
-                            level.mips = automatic(&level.texels, mask, &view_plans)
+                            level.mips = automatic(&level.texels, mask, res, first, &view_plans)
                         })
                     },
                 );

@@ -158,6 +158,9 @@ pub struct Baked {
     pub weight: Vec<f32>,
     /// Per atlas texel: whether a painting covers it (surface texels only).
     pub covered: Vec<bool>,
+    /// Per atlas texel: whether it holds a surface texel (interior or rim), the weights of
+    /// the coverage-aware mip chains of view masks ([`crate::mips::coverage_chain`]).
+    pub surface: Vec<bool>,
     pub stats: BakeStats,
 }
 

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 use super::stream::PaintingSummary;
 use super::{PaintingRole, ShadeAtlas, ViewAtlas, ViewEffect};
 use crate::atlas::TexelGeometry;
-use crate::atlas::dilate::{PlanCache, filled_atlas_planned};
+use crate::atlas::dilate::{PlanCache, filled_atlas_in_place, filled_atlas_planned};
 
 /// The normalised atlas of scalar sums, filled outwards from covered texels; `fallback`
 /// where nothing covers the atlas at all.
@@ -17,55 +17,42 @@ pub(super) fn scalar_atlas(
     min_weight: f32,
     plans: &PlanCache,
 ) -> Vec<f32> {
-    let atlas = filled_atlas_planned(
+    filled_atlas_planned(
         texels,
-        Vec4::splat(fallback),
+        fallback,
         |i| {
             let sum = sums[i];
-            (sum.y > min_weight).then(|| Vec4::splat(sum.x / sum.y))
+            (sum.y > min_weight).then(|| sum.x / sum.y)
         },
         plans,
-    );
-    atlas.iter().map(|v| v.x).collect()
+    )
 }
 
-/// The atlases of a view painting from its summed mask and values.
+/// The atlases of a view painting from its summed mask and values (per shade of the
+/// painting, per texel), each made in its sums' own buffer.
 pub(super) fn view_atlas(
     painting: &PaintingSummary,
     texels: &TexelGeometry,
-    mask_sums: &[f32],
-    values: &[Vec4],
-    shades: usize,
+    mask_sums: Vec<f32>,
+    values: Vec<Vec<Vec4>>,
     plans: &PlanCache,
 ) -> ViewAtlas {
     // The mask and the levels have different coverage patterns, so one's dilation plan
     // is made while the other fills.
     let (mask, levels) = rayon::join(
-        || {
-            filled_atlas_planned(
-                texels,
-                Vec4::ZERO,
-                |i| Some(Vec4::splat(mask_sums[i])),
-                plans,
-            )
-            .iter()
-            .map(|v| v.x)
-            .collect()
-        },
+        || filled_atlas_in_place(texels, mask_sums, 0.0, Some, plans),
         || {
             painting
                 .shades
                 .par_iter()
-                .enumerate()
-                .map(|(level, shade)| ShadeAtlas {
+                .zip(values)
+                .map(|(shade, values)| ShadeAtlas {
                     shade: *shade,
-                    texels: filled_atlas_planned(
+                    texels: filled_atlas_in_place(
                         texels,
+                        values,
                         Vec3::splat(0.5).extend(1.0),
-                        |i| {
-                            let v = values[i * shades + level];
-                            (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0))
-                        },
+                        |v| (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0)),
                         plans,
                     ),
                     mips: Vec::new(),

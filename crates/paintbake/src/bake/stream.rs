@@ -259,12 +259,16 @@ struct LevelAtlas {
 /// one painted material each), with the hand-painted mip chains when paintings have
 /// hand-painted levels ([`super::chains`] describes them). Returns one
 /// [`Baked`] per atlas and the seconds spent loading images.
+///
+/// The texels are taken, not borrowed: each atlas's are dropped once its level-0 atlases
+/// are made, before the automatic mip levels, since at 8192² they are 2.6 GB that nothing
+/// after needs ([`Baked::surface`] keeps which texels were surface).
 pub fn bake_atlases(
     geometry: &WorldGeometry,
     bvh: &SceneBvh,
     source: &dyn PaintingSource,
     options: &BakeOptions,
-    atlases: &[(&AtlasTriangles, &TexelGeometry)],
+    atlases: Vec<(&AtlasTriangles, TexelGeometry)>,
     cache: Option<&VisibilityCache>,
 ) -> Result<(Vec<Baked>, StreamTimes)> {
     let paintings = source.summaries();
@@ -356,7 +360,7 @@ pub fn bake_atlases(
             }
             let pairs: Vec<(usize, &Prepared)> =
                 group.clone().map(|k| batch[k]).zip(&prepared).collect();
-            for (acc, (_, texels)) in sums.iter_mut().zip(atlases) {
+            for (acc, (_, texels)) in sums.iter_mut().zip(&atlases) {
                 acc.add_batch(&pairs, &layout, geometry, texels, bvh, options);
             }
             drop(pairs);
@@ -383,11 +387,11 @@ pub fn bake_atlases(
     let mut baked: Vec<Baked> = sums
         .into_iter()
         .zip(atlases)
-        .map(|(acc, (_, texels))| acc.finish(&layout, paintings, geometry, texels, options))
+        .map(|(acc, (_, texels))| acc.finish(&layout, paintings, geometry, &texels, options))
         .collect();
     if let Some(first) = first {
-        for ((baked, (_, texels)), levels) in baked.iter_mut().zip(atlases).zip(levels) {
-            automatic_levels(texels, baked, first);
+        for (baked, levels) in baked.iter_mut().zip(levels) {
+            automatic_levels(baked, first);
             for level in levels {
                 let at_level = level.sums.finish(
                     &level_layout,
@@ -571,7 +575,7 @@ mod tests {
             &bvh,
             &source,
             &options,
-            &[(&triangles, &texels)],
+            vec![(&triangles, texels.clone())],
             None,
         )
         .expect("paintings in memory load");

@@ -69,22 +69,17 @@ pub(super) struct TileContext<'a> {
 
 /// Resamples one view-dependent painting over one run: per texel the mask weight
 /// (visibility × mask × the largest alpha of its shade images, averaged over sub-samples)
-/// and each shade image's premultiplied value; returns the texels it covers.
+/// and each shade image's premultiplied value (`values_out`: per shade, per texel);
+/// returns the texels it covers.
 pub(super) fn view_tile(
     painting: &Prepared,
     tile: &TileContext,
     mask_out: &mut [f32],
-    values_out: &mut [Vec4],
+    values_out: &mut [&mut [Vec4]],
 ) -> usize {
     let per = tile.per_texel;
-    let shade_count = painting.shades.len();
     let mut covered = 0;
-    for (k, ((mask_sum, values), texel)) in mask_out
-        .iter_mut()
-        .zip(values_out.chunks_mut(shade_count))
-        .zip(tile.texels)
-        .enumerate()
-    {
+    for (k, (mask_sum, texel)) in mask_out.iter_mut().zip(tile.texels).enumerate() {
         if !painting.accept[texel.triangle as usize] {
             continue;
         }
@@ -101,17 +96,19 @@ pub(super) fn view_tile(
                 continue;
             }
             let mut alpha = 0f32;
-            for (value, (_, image)) in values.iter_mut().zip(&painting.shades) {
+            for (values, (_, image)) in values_out.iter_mut().zip(&painting.shades) {
                 let v = image.sample_with(sight, &taps, footprint);
                 alpha = alpha.max(v.w);
-                *value += v / per as f32;
+                values[k] += v / per as f32;
             }
             *mask_sum += mask * alpha / per as f32;
         }
         // Below the weight threshold a texel says nothing, as with the base coat.
         if *mask_sum <= tile.min_weight {
             *mask_sum = 0.0;
-            values.iter_mut().for_each(|v| *v = Vec4::ZERO);
+            values_out
+                .iter_mut()
+                .for_each(|values| values[k] = Vec4::ZERO);
             continue;
         }
         covered += 1;
@@ -119,20 +116,20 @@ pub(super) fn view_tile(
     covered
 }
 
-/// Accumulates one base painting over one run: Σ m × premultiplied t(d) per shade level,
+/// Accumulates one base painting over one run: Σ m × premultiplied t(d) per shade level
+/// (`sums`: per level, per texel),
 /// Σ m, and Σ m × value, Σ m of shininess and height (`shininess` is written when the
 /// bake has a shininess atlas, `height` when this painting has a bump image). Returns the
 /// texels it gives weight to.
 pub(super) fn base_tile(
     painting: &Prepared,
     tile: &TileContext,
-    sums: &mut [Vec4],
+    sums: &mut [&mut [Vec4]],
     weight: &mut [f32],
     shininess: Option<&mut [Vec2]>,
     height: Option<&mut [Vec2]>,
 ) -> usize {
     let per = tile.per_texel;
-    let level_count = tile.rules.len();
     let inv = 1.0 / per as f32;
     let mut shininess = shininess;
     let mut height = height;
@@ -142,7 +139,6 @@ pub(super) fn base_tile(
         if !painting.accept[texel.triangle as usize] {
             continue;
         }
-        let texel_sums = &mut sums[k * level_count..(k + 1) * level_count];
         let footprint_world = tile.frames.size[texel.triangle as usize] / tile.edge as f32;
         let mut painted = false;
         for sample in &tile.samples[k * per..(k + 1) * per] {
@@ -160,10 +156,10 @@ pub(super) fn base_tile(
                 *s = image.sample_with(sight, &taps, footprint);
             }
             let mut sample_painted = false;
-            for (sum, rule) in texel_sums.iter_mut().zip(tile.rules) {
+            for (level, rule) in sums.iter_mut().zip(tile.rules) {
                 let value = rule.apply(&samples) * mask;
                 sample_painted |= value.w > 0.0;
-                *sum += value;
+                level[k] += value;
             }
             if !sample_painted {
                 continue;

@@ -329,7 +329,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
     };
     let grey = crate::imaging::grey_texels;
     let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
-    let surface = bake.texels.presence();
+    let surface: Vec<f32> = bake.baked.surface.iter().map(|&s| s as u8 as f32).collect();
     let mut jobs = Vec::new();
     let mut push = |texture: usize,
                     file: String,
