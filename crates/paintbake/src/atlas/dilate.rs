@@ -10,6 +10,7 @@ use glam::Vec4;
 use rayon::prelude::*;
 
 use super::TexelGeometry;
+use super::texels::NO_TEXEL;
 
 /// A value an atlas holds that dilation and mip reduction can average: a colour, or one
 /// channel. Both do the same arithmetic on either, lane by lane (glam's `Vec4` adds,
@@ -325,45 +326,47 @@ pub fn filled_atlas_planned<T: FillValue>(
     atlas
 }
 
-/// [`filled_atlas_planned`] made in the buffer of the values it is made from: `values[i]`
-/// belongs to texel i, and `define` turns it into the atlas's value there (or leaves the
-/// texel undefined). The buffer grows to the atlas and is rewritten in place, so the atlas
-/// never exists beside the values: at 8192² those are 0.9 GB per atlas, and a bake that
-/// made its five colour atlases from separate buffers held both at once.
+/// [`filled_atlas_planned`] made in the buffer of the values it is made from, knowing of
+/// the texels only where each sits: `index` is [`TexelGeometry::index`] (the texel at
+/// each position of a `resolution²` atlas, or none), `values[i]` belongs to texel i, and
+/// `define` turns it into the atlas's value there (or leaves the texel undefined). The
+/// buffer grows to the atlas and is rewritten in place, so the atlas never exists beside
+/// the values (0.9 GB per atlas at 8192²), and the texels' surface points need not exist
+/// at all by then (2.6 GB at 8192²).
 ///
-/// Texels are in row-major order, so texel i's atlas position is at least i. Walking the
-/// texels from the last, each write lands at or after the texel being read and beyond
-/// every texel not yet read, so nothing is overwritten before it is read. The walk is
-/// serial (each position depends on the order); the bake makes several atlases at once.
+/// Texels are numbered in row-major order, so the texel at position p has an index of at
+/// most p. Walking the positions from the last, each write lands at the position being
+/// read or beyond it, and so beyond every texel not read yet. The walk is serial (its
+/// order is what makes it safe); the bake makes several atlases at once.
 pub fn filled_atlas_in_place<T: FillValue>(
-    texels: &TexelGeometry,
+    index: &[u32],
+    resolution: usize,
     mut values: Vec<T>,
     fallback: T,
     define: impl Fn(T) -> Option<T>,
     cache: &PlanCache,
 ) -> Vec<T> {
-    let resolution = texels.resolution as usize;
     let size = resolution * resolution;
-    assert_eq!(values.len(), texels.texels.len(), "one value per texel");
-    values.reserve_exact(size - values.len());
+    assert_eq!(index.len(), size, "one index entry per atlas position");
+    let count = values.len();
+    values.reserve_exact(size - count);
     values.resize(size, fallback);
     let mut filled = vec![false; size];
-    // Positions from `next` on are written.
-    let mut next = size;
-    for (i, texel) in texels.texels.iter().enumerate().rev() {
-        let at = texel.y as usize * resolution + texel.x as usize;
-        let value = values[i];
-        values[at + 1..next].fill(fallback);
-        values[at] = match define(value) {
-            Some(v) => {
-                filled[at] = true;
-                v
+    for at in (0..size).rev() {
+        let i = index[at];
+        values[at] = if i == NO_TEXEL {
+            fallback
+        } else {
+            debug_assert!((i as usize) < count && i as usize <= at);
+            match define(values[i as usize]) {
+                Some(v) => {
+                    filled[at] = true;
+                    v
+                }
+                None => fallback,
             }
-            None => fallback,
         };
-        next = at;
     }
-    values[..next].fill(fallback);
     cache.plan(&filled, resolution).apply(&mut values);
     values
 }
@@ -525,7 +528,8 @@ mod tests {
                 &PlanCache::default(),
             );
             let in_place = filled_atlas_in_place(
-                &texels,
+                &texels.index,
+                resolution as usize,
                 values.clone(),
                 fallback,
                 define,

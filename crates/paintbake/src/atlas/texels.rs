@@ -92,7 +92,8 @@ impl AtlasTriangles {
 }
 
 const BAND_ROWS: u32 = 32;
-const NONE: u32 = u32::MAX;
+/// The entry of [`TexelGeometry::index`] for a position that holds no texel.
+pub const NO_TEXEL: u32 = u32::MAX;
 
 impl TexelGeometry {
     /// Rasterises every non-degenerate triangle of `geometry` at `resolution`².
@@ -140,7 +141,7 @@ impl TexelGeometry {
         }
 
         let width = resolution as usize;
-        let mut index = vec![NONE; width * width];
+        let mut index = vec![NO_TEXEL; width * width];
         let mut texels: Vec<Texel> = Vec::new();
         let mut overlapping_texels = 0;
         let batch = rayon::current_num_threads().max(1) * 4;
@@ -156,7 +157,7 @@ impl TexelGeometry {
             for (band_texels, overlaps) in results {
                 let offset = texels.len();
                 assert!(
-                    offset + band_texels.len() < NONE as usize,
+                    offset + band_texels.len() < NO_TEXEL as usize,
                     "more texels than the u32 index can address"
                 );
                 for (i, t) in band_texels.iter().enumerate() {
@@ -213,19 +214,19 @@ impl TexelGeometry {
     /// The texel at an atlas position, if any.
     pub fn at(&self, x: u32, y: u32) -> Option<&Texel> {
         let i = self.index[(y * self.resolution + x) as usize];
-        (i != NONE).then(|| &self.texels[i as usize])
+        (i != NO_TEXEL).then(|| &self.texels[i as usize])
     }
 
     /// Per atlas position: whether it holds a surface texel (interior or rim).
     pub fn surface(&self) -> Vec<bool> {
-        self.index.iter().map(|&i| i != NONE).collect()
+        self.index.iter().map(|&i| i != NO_TEXEL).collect()
     }
 
     /// 1 for atlas positions that hold a surface texel (interior or rim), 0 for the gutter.
     pub fn presence(&self) -> Vec<f32> {
         self.index
             .iter()
-            .map(|&i| if i == NONE { 0.0 } else { 1.0 })
+            .map(|&i| if i == NO_TEXEL { 0.0 } else { 1.0 })
             .collect()
     }
 

@@ -1,6 +1,7 @@
 //! The running sums of one atlas while paintings pass over it one at a time, and how
 //! they become the finished atlases (normalisation, fill, dilation).
 
+use std::borrow::Cow;
 use std::time::Instant;
 
 use glam::{Vec2, Vec3, Vec4};
@@ -258,12 +259,17 @@ impl Accumulator {
     /// buffer of sums is dropped as soon as the atlases made from it exist, and the colour
     /// and mask atlases are made in their sums' own buffers
     /// ([`filled_atlas_in_place`]).
+    ///
+    /// Texels given owned are dropped, all but their position index, once the atlases
+    /// that need their surface points (coverage, shininess, height, normals) are made and
+    /// before the colour atlases are: at 8192² that is 2.6 GB gone before 5.4 GB of
+    /// colour atlases exist.
     pub(super) fn finish(
         mut self,
         layout: &Layout,
         paintings: &[PaintingSummary],
         geometry: &WorldGeometry,
-        texels: &TexelGeometry,
+        texels: Cow<'_, TexelGeometry>,
         options: &BakeOptions,
     ) -> Baked {
         let texel_count = texels.texels.len();
@@ -332,13 +338,40 @@ impl Accumulator {
         drop(std::mem::take(&mut self.weight));
 
         let plans = PlanCache::default();
+        let shininess = layout.with_shininess.then(|| {
+            let sums = std::mem::take(&mut self.shininess);
+            scalar_atlas(
+                &texels,
+                &sums,
+                default_shininess,
+                options.min_weight,
+                &plans,
+            )
+        });
+        let height = layout.with_bump.then(|| {
+            let sums = std::mem::take(&mut self.height);
+            scalar_atlas(&texels, &sums, 0.0, options.min_weight, &plans)
+        });
+        let normals = height
+            .as_ref()
+            .map(|height| crate::bump::normal_map(geometry, &texels, height, options.bump_depth));
+        let surface = texels.surface();
+        let (overlapping_texels, instance_points) =
+            (texels.overlapping_texels, texels.copies.len());
+        // From here on only where each texel sits is needed.
+        let index: Cow<[u32]> = match texels {
+            Cow::Owned(texels) => Cow::Owned(texels.index),
+            Cow::Borrowed(texels) => Cow::Borrowed(&texels.index),
+        };
+        let side = resolution as usize;
         let levels = layout
             .levels
             .par_iter()
             .zip(std::mem::take(&mut self.sums))
             .map(|(&shade, sums)| {
                 let atlas = filled_atlas_in_place(
-                    texels,
+                    &index,
+                    side,
                     sums,
                     Vec3::splat(0.5).extend(1.0),
                     |sum| {
@@ -354,18 +387,6 @@ impl Accumulator {
             })
             .collect();
 
-        let shininess = layout.with_shininess.then(|| {
-            let sums = std::mem::take(&mut self.shininess);
-            scalar_atlas(texels, &sums, default_shininess, options.min_weight, &plans)
-        });
-        let height = layout.with_bump.then(|| {
-            let sums = std::mem::take(&mut self.height);
-            scalar_atlas(texels, &sums, 0.0, options.min_weight, &plans)
-        });
-        let normals = height
-            .as_ref()
-            .map(|height| crate::bump::normal_map(geometry, texels, height, options.bump_depth));
-
         // Each view painting's sums are dropped as soon as its atlases are made.
         let view_sums: Vec<(Vec<f32>, Vec<Vec<Vec4>>)> = std::mem::take(&mut self.view_masks)
             .into_iter()
@@ -380,10 +401,10 @@ impl Accumulator {
             .collect();
         let views = jobs
             .into_par_iter()
-            .map(|(p, (masks, values))| view_atlas(p, texels, masks, values, &plans))
+            .map(|(p, (masks, values))| view_atlas(p, &index, side, masks, values, &plans))
             .collect();
 
-        let surface = covered_count + uncovered;
+        let surface_texels = covered_count + uncovered;
         Baked {
             resolution,
             levels,
@@ -393,18 +414,18 @@ impl Accumulator {
             views,
             weight: atlas_weight,
             covered,
-            surface: texels.surface(),
+            surface,
             stats: BakeStats {
-                surface_texels: surface,
+                surface_texels,
                 covered_texels: covered_count,
-                coverage: if surface > 0 {
-                    covered_count as f64 / surface as f64
+                coverage: if surface_texels > 0 {
+                    covered_count as f64 / surface_texels as f64
                 } else {
                     0.0
                 },
                 uncovered_texels: uncovered,
-                overlapping_texels: texels.overlapping_texels,
-                instance_points: texels.copies.len(),
+                overlapping_texels,
+                instance_points,
                 rays_cast: self.rays,
                 paintings: self.stats,
             },

@@ -29,10 +29,12 @@ pub(super) fn scalar_atlas(
 }
 
 /// The atlases of a view painting from its summed mask and values (per shade of the
-/// painting, per texel), each made in its sums' own buffer.
+/// painting, per texel), each made in its sums' own buffer; `index` is where each texel
+/// sits in the `resolution²` atlas ([`TexelGeometry::index`]).
 pub(super) fn view_atlas(
     painting: &PaintingSummary,
-    texels: &TexelGeometry,
+    index: &[u32],
+    resolution: usize,
     mask_sums: Vec<f32>,
     values: Vec<Vec<Vec4>>,
     plans: &PlanCache,
@@ -40,7 +42,7 @@ pub(super) fn view_atlas(
     // The mask and the levels have different coverage patterns, so one's dilation plan
     // is made while the other fills.
     let (mask, levels) = rayon::join(
-        || filled_atlas_in_place(texels, mask_sums, 0.0, Some, plans),
+        || filled_atlas_in_place(index, resolution, mask_sums, 0.0, Some, plans),
         || {
             painting
                 .shades
@@ -49,7 +51,8 @@ pub(super) fn view_atlas(
                 .map(|(shade, values)| ShadeAtlas {
                     shade: *shade,
                     texels: filled_atlas_in_place(
-                        texels,
+                        index,
+                        resolution,
                         values,
                         Vec3::splat(0.5).extend(1.0),
                         |v| (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0)),

@@ -260,9 +260,10 @@ struct LevelAtlas {
 /// hand-painted levels ([`super::chains`] describes them). Returns one
 /// [`Baked`] per atlas and the seconds spent loading images.
 ///
-/// The texels are taken, not borrowed: each atlas's are dropped once its level-0 atlases
-/// are made, before the automatic mip levels, since at 8192² they are 2.6 GB that nothing
-/// after needs ([`Baked::surface`] keeps which texels were surface).
+/// The texels are taken, not borrowed: an atlas's surface points (2.6 GB at 8192²) are
+/// dropped as soon as the atlases that need them (coverage, shininess, height, normals)
+/// are made, before its colour atlases, and its position index once those exist
+/// ([`Baked::surface`] keeps which texels were surface).
 pub fn bake_atlases(
     geometry: &WorldGeometry,
     bvh: &SceneBvh,
@@ -387,7 +388,9 @@ pub fn bake_atlases(
     let mut baked: Vec<Baked> = sums
         .into_iter()
         .zip(atlases)
-        .map(|(acc, (_, texels))| acc.finish(&layout, paintings, geometry, &texels, options))
+        .map(|(acc, (_, texels))| {
+            acc.finish(&layout, paintings, geometry, Cow::Owned(texels), options)
+        })
         .collect();
     if let Some(first) = first {
         for (baked, levels) in baked.iter_mut().zip(levels) {
@@ -397,7 +400,7 @@ pub fn bake_atlases(
                     &level_layout,
                     &level_paintings,
                     geometry,
-                    &level.texels,
+                    Cow::Owned(level.texels),
                     options,
                 );
                 debug_assert_eq!(
@@ -507,7 +510,15 @@ pub(super) fn bake_level0(
     Ok(sums
         .into_iter()
         .zip(atlases)
-        .map(|(acc, (_, texels))| acc.finish(&layout, paintings, geometry, texels, options))
+        .map(|(acc, (_, texels))| {
+            acc.finish(
+                &layout,
+                paintings,
+                geometry,
+                Cow::Borrowed(*texels),
+                options,
+            )
+        })
         .collect())
 }
 
