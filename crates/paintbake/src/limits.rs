@@ -145,9 +145,12 @@ pub struct BakeSize {
     pub resolution: u32,
     /// Materials that may be painted (each gets its own atlases).
     pub materials: u64,
-    /// Atlas layers per material: base shade levels, each view painting's levels and
-    /// mask, and the derived atlases (shininess, normal, coverage, weight).
-    pub layers: u64,
+    /// Colour atlases per material (linear RGBA floats): the base shade levels, each view
+    /// painting's levels, and the normal map when a painting has a bump image.
+    pub colour_layers: u64,
+    /// One-channel atlases per material: coverage, weight, each view painting's mask, and
+    /// shininess and height when a painting has such an image.
+    pub scalar_layers: u64,
     /// Pixels of the painting images held at once: the largest batch the stream loads.
     pub painting_pixels: u64,
     /// Triangles of the posed scene, instances counted.
@@ -155,17 +158,40 @@ pub struct BakeSize {
 }
 
 impl BakeSize {
-    /// Bytes per atlas texel that do not depend on the layers: the texel's geometry (48),
-    /// its accumulated weight and coverage, the dilation plan and the PNG encoder's
-    /// buffers. Measured with docs/performance.md's scale grid.
-    const TEXEL_BYTES: u64 = 64;
-    /// Bytes per atlas texel and layer: the linear sum (16), the output atlas as linear
-    /// floats (16), its mips (a third) and its encoded copy.
-    const LAYER_BYTES: u64 = 24;
+    /// Bytes per atlas texel while the paintings are resampled and the atlases finished:
+    /// the texel's geometry (48, counted as if every texel were surface) and position
+    /// index (4), the finished coverage and weight atlases and the dilation plans (8).
+    const RESAMPLING_TEXEL_BYTES: u64 = 60;
+    /// Bytes per atlas texel and colour layer then: its running sums (16); each atlas is
+    /// made in its sums' own buffer, so the two never add.
+    const RESAMPLING_COLOUR_BYTES: u64 = 16;
+    /// The same per one-channel layer: at most a weighted sum and its weight (8).
+    const RESAMPLING_SCALAR_BYTES: u64 = 8;
+    /// Bytes per atlas texel once the texels are dropped, while the atlases are encoded:
+    /// the surface and coverage masks and the PNG encoders' buffers.
+    const EXPORT_TEXEL_BYTES: u64 = 8;
+    /// The same per colour layer: the atlas (16), the automatic mip levels above a
+    /// hand-painted level (up to a third of that) and its 8-bit copy for the encoder.
+    const EXPORT_COLOUR_BYTES: u64 = 22;
+    /// The same per one-channel layer (4, its mip levels and 8-bit copy).
+    const EXPORT_SCALAR_BYTES: u64 = 6;
     /// Bytes per triangle: world geometry, the BVH and the texel raster's tables.
     const TRIANGLE_BYTES: u64 = 320;
     /// The process without any of the above (code, thread stacks, allocator arenas).
     const BASE_BYTES: u64 = 192 << 20;
+
+    /// Bytes per atlas texel at the bake's peak: the larger of the resampling phase and
+    /// the export phase (docs/limits.md has the measurements behind the figures).
+    fn texel_bytes(&self) -> u64 {
+        let (colour, scalar) = (self.colour_layers, self.scalar_layers);
+        let resampling = Self::RESAMPLING_TEXEL_BYTES
+            + Self::RESAMPLING_COLOUR_BYTES.saturating_mul(colour)
+            + Self::RESAMPLING_SCALAR_BYTES.saturating_mul(scalar);
+        let export = Self::EXPORT_TEXEL_BYTES
+            + Self::EXPORT_COLOUR_BYTES.saturating_mul(colour)
+            + Self::EXPORT_SCALAR_BYTES.saturating_mul(scalar);
+        resampling.max(export)
+    }
 
     /// The first-hit buffers of the paintings prepared together (24 bytes per view
     /// pixel), which [`crate::bake::PREPARED_BYTES`] bounds; counted per image pixel, so
@@ -179,9 +205,8 @@ impl BakeSize {
     /// The estimated peak of the bake, bytes.
     pub fn estimate(&self) -> u64 {
         let texels = self.resolution as u64 * self.resolution as u64;
-        let per_texel = Self::TEXEL_BYTES + Self::LAYER_BYTES * self.layers;
         texels
-            .saturating_mul(per_texel)
+            .saturating_mul(self.texel_bytes())
             .saturating_mul(self.materials.max(1))
             .saturating_add(self.painting_pixels.saturating_mul(16))
             .saturating_add(self.prepared_bytes())
@@ -208,10 +233,11 @@ pub fn check_bake_memory(size: &BakeSize, budget: Option<u64>, what: &str) -> Re
     Err(Error::invalid(
         what,
         format!(
-            "a {r}² bake of {m} material(s) with {l} atlas layers each, {p} painting pixels and {t} triangles needs about {e} at its peak, more than the {a} allowed by {source}; lower the resolution, or pass --max-memory SIZE if the estimate is wrong for this machine",
+            "a {r}² bake of {m} material(s) with {c} colour and {s} one-channel atlases each, {p} painting pixels and {t} triangles needs about {e} at its peak, more than the {a} allowed by {source}; lower the resolution, or pass --max-memory SIZE if the estimate is wrong for this machine",
             r = size.resolution,
             m = size.materials.max(1),
-            l = size.layers,
+            c = size.colour_layers,
+            s = size.scalar_layers,
             p = size.painting_pixels,
             t = size.triangles,
             e = human_bytes(estimate),
@@ -342,7 +368,8 @@ mod tests {
         let base = BakeSize {
             resolution: 1024,
             materials: 1,
-            layers: 4,
+            colour_layers: 1,
+            scalar_layers: 2,
             ..Default::default()
         };
         let double = BakeSize {
@@ -355,15 +382,25 @@ mod tests {
         };
         assert!(double.estimate() > 3 * (base.estimate() - BakeSize::BASE_BYTES));
         assert!(more.estimate() > base.estimate());
-        // The 16384² bake needs tens of gigabytes.
+        let colour = BakeSize {
+            colour_layers: 2,
+            ..base
+        };
+        let scalar = BakeSize {
+            scalar_layers: 3,
+            ..base
+        };
+        assert!(colour.estimate() > scalar.estimate() && scalar.estimate() > base.estimate());
+        // The 16384² bake needs more than the project's 24 GiB machines have.
         let huge = BakeSize {
             resolution: 16384,
             materials: 1,
-            layers: 7,
+            colour_layers: 3,
+            scalar_layers: 2,
             ..Default::default()
         };
         assert!(
-            huge.estimate() > 50 << 30,
+            huge.estimate() > 24 << 30,
             "{}",
             human_bytes(huge.estimate())
         );
@@ -375,6 +412,30 @@ mod tests {
             "{err}"
         );
         assert!(check_bake_memory(&base, Some(2 << 30), "--resolution").is_ok());
+    }
+
+    /// The figures are calibrated on docs/limits.md's measurement: the scale scene at
+    /// 8192² (`scale scene DIR 100000`, five colour and three one-channel atlases, 3.2M
+    /// painting pixels, 99,880 triangles) peaked at 8,512 MiB under `/usr/bin/time`. The
+    /// estimate must stay above that, and not far above it.
+    #[test]
+    fn the_estimate_lies_a_little_above_the_measured_8192_peak() {
+        let scale_scene = BakeSize {
+            resolution: 8192,
+            materials: 1,
+            colour_layers: 5,
+            scalar_layers: 3,
+            painting_pixels: 3_194_880,
+            triangles: 99_880,
+        };
+        let measured: u64 = 8_512 << 20;
+        let estimate = scale_scene.estimate();
+        assert!(
+            estimate > measured && estimate < measured * 13 / 10,
+            "{} against {}",
+            human_bytes(estimate),
+            human_bytes(measured)
+        );
     }
 
     #[test]

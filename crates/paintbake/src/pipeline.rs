@@ -466,7 +466,8 @@ fn bake_size(
 ) -> crate::limits::BakeSize {
     use crate::scene::PaintingKind;
     let mut base: Vec<f32> = Vec::new();
-    let mut view_layers = 0u64;
+    let (mut view_shades, mut view_masks) = (0u64, 0u64);
+    let (mut bump, mut shininess) = (false, false);
     for p in &scene.spec.paintings {
         match p.kind {
             PaintingKind::Base => {
@@ -475,8 +476,13 @@ fn bake_size(
                         base.push(s.value);
                     }
                 }
+                bump |= p.bump.is_some();
+                shininess |= p.shininess.is_some();
             }
-            PaintingKind::View => view_layers += p.shades.len() as u64 + 1,
+            PaintingKind::View => {
+                view_shades += p.shades.len() as u64;
+                view_masks += 1;
+            }
         }
     }
     let in_file = document.root.materials.len().max(1) as u64;
@@ -489,7 +495,9 @@ fn bake_size(
     crate::limits::BakeSize {
         resolution,
         materials,
-        layers: base.len() as u64 + view_layers + 4,
+        // The normal map is a colour atlas; its height atlas, like shininess, one channel.
+        colour_layers: base.len() as u64 + view_shades + bump as u64,
+        scalar_layers: 2 + view_masks + bump as u64 + shininess as u64,
         painting_pixels,
         triangles: crate::limits::document_triangles(document),
     }
