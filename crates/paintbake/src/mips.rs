@@ -14,6 +14,25 @@ use rayon::prelude::*;
 
 use crate::atlas::dilate::{FillValue, PlanCache};
 
+/// A texel's weight in a coverage-weighted reduction: a fraction (a view painting's mask,
+/// the weights of a level already reduced), or a flag (covered, surface), which weighs 1
+/// or 0 and spares an atlas-sized copy as floats.
+pub trait MipWeight: Copy + Sync {
+    fn weight(self) -> f32;
+}
+
+impl MipWeight for f32 {
+    fn weight(self) -> f32 {
+        self
+    }
+}
+
+impl MipWeight for bool {
+    fn weight(self) -> f32 {
+        self as u8 as f32
+    }
+}
+
 /// One level of a chain: `size × size` texels (colours, or one channel), row-major.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Level<T = Vec4> {
@@ -40,9 +59,9 @@ pub fn reduce(texels: &[Vec4], weight: &[f32], size: u32) -> (Vec<Vec4>, Vec<f32
 
 /// [`reduce`] with dilation plans shared through `plans`: atlases reduced by the same
 /// weights (the shade levels of one bake) fill the same texels in the same order.
-pub fn reduce_planned<T: FillValue>(
+pub fn reduce_planned<T: FillValue, W: MipWeight>(
     texels: &[T],
-    weight: &[f32],
+    weight: &[W],
     size: u32,
     plans: &PlanCache,
 ) -> (Vec<T>, Vec<f32>) {
@@ -68,7 +87,7 @@ pub fn reduce_planned<T: FillValue>(
                 ] {
                     // A 1-texel-wide level reduces to itself along that axis.
                     let (cx, cy) = (cx.min(s - 1), cy.min(s - 1));
-                    let w = weight[cy * s + cx];
+                    let w = weight[cy * s + cx].weight();
                     sum = sum + texels[cy * s + cx] * w;
                     total += w;
                 }
@@ -129,34 +148,35 @@ pub fn coverage_levels_below(
 
 /// [`coverage_levels_below`] with dilation plans shared through `plans` (see
 /// [`reduce_planned`]).
-pub fn coverage_levels_below_planned<T: FillValue>(
+pub fn coverage_levels_below_planned<T: FillValue, W: MipWeight>(
     texels: &[T],
-    weight: &[f32],
+    weight: &[W],
     size: u32,
     levels: u32,
     plans: &PlanCache,
 ) -> Vec<Level<T>> {
     let mut chain: Vec<Level<T>> = Vec::new();
-    let mut current_weight: Option<Vec<f32>> = None;
+    if size <= 1 || levels <= 1 {
+        return chain;
+    }
+    // Level 1 from the caller's weights, each further level from the one before's.
+    let (next, mut current_weight) = reduce_planned(texels, weight, size, plans);
+    chain.push(Level {
+        size: level_size(size, 1),
+        texels: next,
+    });
     loop {
-        let (top, top_size) = match chain.last() {
-            Some(level) => (level.texels.as_slice(), level.size),
-            None => (texels, size),
-        };
-        if top_size <= 1 || chain.len() as u32 + 1 >= levels {
+        let top = chain.last().expect("level 1 is made");
+        if top.size <= 1 || chain.len() as u32 + 1 >= levels {
             break;
         }
-        let (next, next_weight) = reduce_planned(
-            top,
-            current_weight.as_deref().unwrap_or(weight),
-            top_size,
-            plans,
-        );
+        let (next, next_weight) = reduce_planned(&top.texels, &current_weight, top.size, plans);
+        let next_size = level_size(top.size, 1);
         chain.push(Level {
-            size: level_size(top_size, 1),
+            size: next_size,
             texels: next,
         });
-        current_weight = Some(next_weight);
+        current_weight = next_weight;
     }
     chain
 }

@@ -19,17 +19,17 @@ use rayon::prelude::*;
 
 use super::Baked;
 use crate::atlas::dilate::{FillValue, PlanCache};
+use crate::mips::MipWeight;
 
 /// The automatic coverage-weighted levels above the first hand-painted one. The shade
 /// levels share their weights and so their dilation plans; a view painting's mask and
 /// levels are reduced alongside.
 pub(super) fn automatic_levels(baked: &mut Baked, first: u32) {
     let res = baked.resolution;
-    let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
     let plans = PlanCache::default();
-    fn automatic<T: FillValue>(
+    fn automatic<T: FillValue, W: MipWeight>(
         level0: &[T],
-        weight: &[f32],
+        weight: &[W],
         res: u32,
         first: u32,
         plans: &PlanCache,
@@ -40,12 +40,13 @@ pub(super) fn automatic_levels(baked: &mut Baked, first: u32) {
             .map(|l| l.texels)
             .collect()
     }
-    let surface: Vec<f32> = baked.surface.iter().map(|&s| s as u8 as f32).collect();
+    // The coverage and surface flags weigh the texels as they are, without float copies.
+    let (coverage, surface) = (&baked.covered, &baked.surface);
     let (levels, views) = (&mut baked.levels, &mut baked.views);
     rayon::join(
         || {
             levels.par_iter_mut().for_each(|level| {
-                level.mips = automatic(&level.texels, &coverage, res, first, &plans)
+                level.mips = automatic(&level.texels, coverage, res, first, &plans)
             })
         },
         || {
@@ -54,7 +55,7 @@ pub(super) fn automatic_levels(baked: &mut Baked, first: u32) {
                 let view_plans = PlanCache::default();
                 let (mask, levels) = (&view.mask, &mut view.levels);
                 let (mask_mips, ()) = rayon::join(
-                    || automatic(mask, &surface, res, first, &PlanCache::default()),
+                    || automatic(mask, surface, res, first, &PlanCache::default()),
                     || {
                         levels.par_iter_mut().for_each(|level| {
                             level.mips = automatic(&level.texels, mask, res, first, &view_plans)
