@@ -465,6 +465,42 @@ mod tests {
         }
     }
 
+    /// xatlas must be built without its task scheduler (`.cargo/config.toml` says why):
+    /// with it, `Create` starts 16 worker threads. Counting threads needs a process with
+    /// no other test in it, so the test runs itself again in a child process of its own.
+    #[test]
+    fn xatlas_starts_no_threads() {
+        const CHILD: &str = "PAINTBAKE_XATLAS_THREAD_PROBE";
+        let threads = || std::fs::read_dir("/proc/self/task").unwrap().count();
+        if std::env::var_os(CHILD).is_some() {
+            let before = threads();
+            let atlas = unsafe { Create() };
+            let during = threads();
+            unsafe { Destroy(atlas) };
+            assert_eq!(
+                during,
+                before,
+                "xatlas::Create started {} threads: xatlas was compiled with \
+                 XA_MULTITHREADED (is CXXFLAGS set in the environment?)",
+                during - before
+            );
+            return;
+        }
+        let name = concat!(module_path!(), "::xatlas_starts_no_threads");
+        let name = name.split_once("::").unwrap().1;
+        let child = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([name, "--exact", "--test-threads=1", "--nocapture"])
+            .env(CHILD, "1")
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&child.stdout);
+        assert!(
+            child.status.success() && stdout.contains("1 passed"),
+            "the child process failed:\n{stdout}{}",
+            String::from_utf8_lossy(&child.stderr)
+        );
+    }
+
     /// `Generate` is not used by `unwrap.rs` (it packs separately), so it is called here
     /// once to prove its link name, on a unit quad.
     #[test]

@@ -15,8 +15,8 @@ use super::{
 use crate::error::{Error, Result};
 
 /// Where xatlas's progress goes: a message such as "xatlas: packing charts 50%" for each
-/// quarter of each of its stages. It is called from xatlas's worker threads (one at a
-/// time), hence `Sync`.
+/// quarter of each of its stages. It is called on the unwrapping thread, since xatlas is
+/// built without its worker threads (`.cargo/config.toml`); `Sync` keeps that a detail.
 pub type XatlasProgress<'a> = &'a (dyn Fn(&str) + Sync);
 
 /// Unwraps all parts with xatlas into one `resolution` x `resolution` atlas with
