@@ -386,7 +386,7 @@ fn gutter_changed() -> &'static PathBuf {
             .outcome
             .material(shifted_material())
             .expect("the shifted material was baked");
-        let presence = material.texels(&golden.outcome.geometry).presence();
+        let surface = &material.baked.surface;
         let mut doc = Document::load(&golden.output).unwrap();
         let image = doc.json["images"]
             .as_array()
@@ -400,7 +400,7 @@ fn gutter_changed() -> &'static PathBuf {
         let mut rgba = image::load_from_memory(&png).unwrap().into_rgba8();
         let mut changed = 0;
         for (i, p) in rgba.pixels_mut().enumerate() {
-            if presence[i] == 0.0 {
+            if !surface[i] {
                 p.0 = [255, 0, 255, 255];
                 changed += 1;
             }

@@ -116,12 +116,7 @@ fn breadth_first_fill(values: &mut [Vec4], filled: &[bool], width: usize, height
 fn dilation(c: &mut Criterion) {
     let s = scene();
     let res = s.texels.resolution as usize;
-    let filled = s
-        .texels
-        .presence()
-        .iter()
-        .map(|&p| p > 0.0)
-        .collect::<Vec<_>>();
+    let filled = s.texels.surface();
     let values: Vec<Vec4> = (0..res * res)
         .map(|i| Vec4::splat((i % 7) as f32))
         .collect();

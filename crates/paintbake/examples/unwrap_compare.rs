@@ -209,8 +209,12 @@ fn main() {
         ("vase + handle (2 parts)", vase_with_handle()),
         ("dense sphere", vec![uv_sphere(1.0, 224, 224)]),
     ];
-    let methods: [(&str, Unwrapper); 2] =
-        [("xatlas", xatlas_unwrap), ("uvunwrap", uvunwrap_unwrap)];
+    let methods: [(&str, Unwrapper); 2] = [
+        ("xatlas", |inputs, resolution, padding| {
+            xatlas_unwrap(inputs, resolution, padding, None)
+        }),
+        ("uvunwrap", uvunwrap_unwrap),
+    ];
 
     println!("padding {padding} texels; seconds: faster of two runs of the unwrap call\n");
     println!(

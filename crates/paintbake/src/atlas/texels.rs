@@ -222,14 +222,6 @@ impl TexelGeometry {
         self.index.iter().map(|&i| i != NO_TEXEL).collect()
     }
 
-    /// 1 for atlas positions that hold a surface texel (interior or rim), 0 for the gutter.
-    pub fn presence(&self) -> Vec<f32> {
-        self.index
-            .iter()
-            .map(|&i| if i == NO_TEXEL { 0.0 } else { 1.0 })
-            .collect()
-    }
-
     pub fn interior_count(&self) -> usize {
         self.texels.iter().filter(|t| t.interior).count()
     }
