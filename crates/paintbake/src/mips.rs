@@ -67,7 +67,9 @@ pub fn reduce_planned<T: FillValue, W: MipWeight>(
 ) -> (Vec<T>, Vec<f32>) {
     let next = level_size(size, 1);
     let (s, n) = (size as usize, next as usize);
-    let mut out = vec![T::ZERO; n * n];
+    // Zeroed, not `vec![T::ZERO; ..]`, which fills glam vectors one by one; the rows
+    // below then touch the fresh pages first, in parallel.
+    let mut out = bytemuck::zeroed_vec::<T>(n * n);
     let mut out_weight = vec![0f32; n * n];
     let mut filled = vec![false; n * n];
     // Rows are independent; each coarser texel reads only its own four children.

@@ -15,9 +15,11 @@ use super::texels::NO_TEXEL;
 /// A value an atlas holds that dilation and mip reduction can average: a colour, or one
 /// channel. Both do the same arithmetic on either, lane by lane (glam's `Vec4` adds,
 /// scales and divides each lane as `f32` does), so a channel filled on its own has the
-/// bits it would have as one lane of a colour, at a quarter of the memory.
+/// bits it would have as one lane of a colour, at a quarter of the memory. `Zeroable`, so
+/// that an atlas of zeros is a zeroed allocation rather than a fill (see `mips`).
 pub trait FillValue:
     Copy
+    + bytemuck::Zeroable
     + Send
     + Sync
     + std::ops::Add<Output = Self>
@@ -385,7 +387,9 @@ fn defined_values<T: FillValue>(
     value: impl Fn(usize) -> Option<T> + Sync,
 ) -> (Vec<T>, Vec<bool>) {
     let resolution = texels.resolution as usize;
-    let mut atlas: Vec<T> = vec![fallback; resolution * resolution];
+    // Zeroed, then each band sets its own fallback: `vec![fallback; ..]` would fill the
+    // whole atlas on this thread first, touching every fresh page serially.
+    let mut atlas: Vec<T> = bytemuck::zeroed_vec(resolution * resolution);
     let mut filled = vec![false; resolution * resolution];
     let band = BAND_ROWS * resolution.max(1);
     atlas
@@ -393,6 +397,7 @@ fn defined_values<T: FillValue>(
         .zip(filled.par_chunks_mut(band))
         .enumerate()
         .for_each(|(b, (atlas, filled))| {
+            atlas.fill(fallback);
             for (i, _, at) in texels.band(b, BAND_ROWS) {
                 if let Some(v) = value(i) {
                     atlas[at] = v;

@@ -91,16 +91,23 @@ impl Accumulator {
         texels: &TexelGeometry,
     ) -> Self {
         let n = texels.texels.len() + texels.copies.len();
+        // Zeroed allocations, not `vec![Vec4::ZERO; n]`: the standard library recognises
+        // zero only for primitive elements and filled the glam vectors one by one, on this
+        // thread, before any painting started. That memset touched every fresh page of
+        // the sums (5% of a 2048² demo bake's samples, serial). A zeroed block is fresh
+        // memory the kernel hands out as zero, so its pages are first touched by the
+        // parallel resampling instead.
+        let zeroed = |len: usize| bytemuck::zeroed_vec::<Vec4>(len);
         Accumulator {
-            sums: layout.levels.iter().map(|_| vec![Vec4::ZERO; n]).collect(),
+            sums: layout.levels.iter().map(|_| zeroed(n)).collect(),
             weight: vec![0.0; n],
-            shininess: vec![Vec2::ZERO; if layout.with_shininess { n } else { 0 }],
-            height: vec![Vec2::ZERO; if layout.with_bump { n } else { 0 }],
+            shininess: bytemuck::zeroed_vec(if layout.with_shininess { n } else { 0 }),
+            height: bytemuck::zeroed_vec(if layout.with_bump { n } else { 0 }),
             view_masks: layout.view_shades.iter().map(|_| vec![0.0; n]).collect(),
             view_values: layout
                 .view_shades
                 .iter()
-                .map(|&s| (0..s).map(|_| vec![Vec4::ZERO; n]).collect())
+                .map(|&s| (0..s).map(|_| zeroed(n)).collect())
                 .collect(),
             frames: TexelFrames::new(geometry, texels.resolution),
             stats: paintings
