@@ -141,7 +141,12 @@ impl TexelGeometry {
         }
 
         let width = resolution as usize;
-        let mut index = vec![NO_TEXEL; width * width];
+        // Each band's rows of the index are its own, so the bands fill them in parallel
+        // (with NO_TEXEL first: a zeroed block is handed out without being touched).
+        let mut index: Vec<u32> = vec![0; width * width];
+        let mut index_rows: Vec<&mut [u32]> = index
+            .chunks_mut(BAND_ROWS as usize * width.max(1))
+            .collect();
         let mut texels: Vec<Texel> = Vec::new();
         let mut overlapping_texels = 0;
         let batch = rayon::current_num_threads().max(1) * 4;
@@ -154,18 +159,42 @@ impl TexelGeometry {
                     rasterize_band(geometry, resolution, (first_band + i) as u32, triangles)
                 })
                 .collect();
-            for (band_texels, overlaps) in results {
-                let offset = texels.len();
-                assert!(
-                    offset + band_texels.len() < NO_TEXEL as usize,
-                    "more texels than the u32 index can address"
-                );
-                for (i, t) in band_texels.iter().enumerate() {
-                    index[t.y as usize * width + t.x as usize] = (offset + i) as u32;
-                }
-                texels.extend(band_texels);
-                overlapping_texels += overlaps;
+            let added: usize = results.iter().map(|(band, _)| band.len()).sum();
+            assert!(
+                texels.len() + added < NO_TEXEL as usize,
+                "more texels than the u32 index can address"
+            );
+            overlapping_texels += results.iter().map(|(_, overlaps)| overlaps).sum::<usize>();
+            // The bands' texels follow one another in band order, as one `extend` after
+            // another would put them; copied on one thread, they were half of rasterising
+            // an 8192² atlas (2.7 of 5.6 s, most of it faulting in the list's fresh pages).
+            let first = texels.len();
+            texels.reserve(added);
+            let mut slots = &mut texels.spare_capacity_mut()[..added];
+            let mut jobs = Vec::with_capacity(results.len());
+            let mut start = first;
+            let bands = results.iter().zip(&mut index_rows[first_band..]);
+            for (band, ((band_texels, _), rows)) in (first_band..).zip(bands) {
+                let (slot, rest) = slots.split_at_mut(band_texels.len());
+                slots = rest;
+                jobs.push((band, band_texels, slot, &mut **rows, start));
+                start += band_texels.len();
             }
+            jobs.into_par_iter().with_max_len(1).for_each(
+                |(band, band_texels, slot, rows, start)| {
+                    rows.fill(NO_TEXEL);
+                    // A band's texels lie in its own rows, whose index starts here.
+                    let origin = band * BAND_ROWS as usize * width;
+                    for (i, (t, slot)) in band_texels.iter().zip(slot).enumerate() {
+                        slot.write(*t);
+                        rows[t.y as usize * width + t.x as usize - origin] = (start + i) as u32;
+                    }
+                },
+            );
+            // SAFETY: the loop above wrote every one of the `added` slots after the first
+            // `first` texels: the bands' slots split those `added` slots without a gap,
+            // one slot per texel of the band.
+            unsafe { texels.set_len(first + added) };
         }
         texels.shrink_to_fit();
         let (copies, copy_of) = instance_copies(geometry, &texels, &atlas.instances);
