@@ -17,8 +17,10 @@ fn valid_scene() -> &'static PathBuf {
     })
 }
 
-/// A copy of the valid scene's folder in which `edit` changes the scene text.
-fn broken_scene(case: &str, edit: impl Fn(&str) -> String) -> PathBuf {
+/// A copy of the valid scene's folder for one case; returns the copy's scene file. Cases
+/// never write into the valid scene's own folder: another case copying it at the same
+/// time would list a bake's temporary file and then miss it (a CI run failed so).
+fn scene_copy(case: &str) -> PathBuf {
     let source_dir = valid_scene().parent().unwrap();
     let dir = scratch_dir(&format!("bad_input/{case}"));
     for entry in std::fs::read_dir(source_dir).unwrap() {
@@ -29,7 +31,12 @@ fn broken_scene(case: &str, edit: impl Fn(&str) -> String) -> PathBuf {
         }
         std::fs::copy(entry.path(), dir.join(entry.file_name())).unwrap();
     }
-    let scene = dir.join("scene.toml");
+    dir.join("scene.toml")
+}
+
+/// A copy of the valid scene's folder in which `edit` changes the scene text.
+fn broken_scene(case: &str, edit: impl Fn(&str) -> String) -> PathBuf {
+    let scene = scene_copy(case);
     let text = std::fs::read_to_string(&scene).unwrap();
     let edited = edit(&text);
     assert_ne!(edited, text, "case {case}: the edit must change the scene");
@@ -203,8 +210,8 @@ fn view_painting_parameters_are_checked() {
 
 #[test]
 fn json_scenes_are_accepted_and_checked_alike() {
-    let scene = valid_scene();
-    let spec = paintbake::scene::Scene::load(scene).unwrap().spec;
+    let scene = scene_copy("json");
+    let spec = paintbake::scene::Scene::load(&scene).unwrap().spec;
     let dir = scene.parent().unwrap();
     let mut json = serde_json::to_value(&spec).unwrap();
     json["atlas"]["resolution"] = serde_json::json!(64);

@@ -478,11 +478,10 @@ mod tests {
             let during = threads();
             unsafe { Destroy(atlas) };
             assert_eq!(
-                during,
-                before,
-                "xatlas::Create started {} threads: xatlas was compiled with \
-                 XA_MULTITHREADED (is CXXFLAGS set in the environment?)",
-                during - before
+                during, before,
+                "the process had {before} threads before xatlas::Create and {during} after: \
+                 xatlas was compiled with XA_MULTITHREADED (is CXXFLAGS set in the \
+                 environment?)"
             );
             return;
         }
