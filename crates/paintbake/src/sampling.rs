@@ -155,7 +155,7 @@ impl GridTaps {
 impl ImageSampler<'_> {
     /// [`ImageSampler::sample`] with the sight's taps computed once: the fast path of
     /// the default bilinear filter.
-    #[inline]
+    #[inline(always)]
     pub fn sample_with(&self, sight: &Sight, taps: &GridTaps, footprint: f32) -> Vec4 {
         if self.same_grid && self.filter == PaintingFilter::Bilinear {
             let p = &self.base.pixels;

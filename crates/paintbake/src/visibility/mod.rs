@@ -636,7 +636,7 @@ impl ViewVisibility {
     }
 
     /// Tests 1-4 of the module doc for one texel (or a sample point inside one).
-    #[inline]
+    #[inline(always)]
     pub fn sight(&self, bvh: &SceneBvh, geometry: &WorldGeometry, texel: &Texel) -> Option<Sight> {
         let view = &self.view;
         let uv = match (self.method, &self.gbuffer) {
@@ -778,6 +778,7 @@ fn classify(bvh: &SceneBvh, view: &View, state: &LayerFaces, tri: u32, p: Vec3) 
 
 /// Tests 1-2 of the module doc: the face is paintable and the point projects far enough
 /// inside the image. `Visible` here means "a candidate for test 3".
+#[inline(always)]
 fn frame_test(view: &View, state: &LayerFaces, tri: u32, p: Vec3) -> (Class, Vec2) {
     if state.peeled[tri as usize] || !state.front[tri as usize] {
         return (Class::Excluded, Vec2::ZERO);
@@ -831,7 +832,7 @@ fn ray_to(camera: &Camera, p: Vec3) -> (Vec3, Vec3, f32) {
 /// visibility ray's own slack, so nothing larger than the pixel spacing can lie between
 /// the eye and the texel), or `None`.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn footprint_taps(
     g: &GBuffer,
     hits: &[PixelHit],
