@@ -248,7 +248,7 @@ fn quantised_sparse_unindexed_strip_and_fan_inputs_load_and_bake() {
             json["meshes"][0]["primitives"][0]["mode"] = json!(6);
         }),
     ];
-    let mut reference: Option<Vec<glam::Vec4>> = None;
+    let mut reference: Option<Vec<glam::Vec3>> = None;
     for (case, edit) in cases {
         let dir = scratch_dir(&format!(
             "documents_input_{}",

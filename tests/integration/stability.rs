@@ -151,7 +151,7 @@ impl MemoryBake {
 
     fn lit(&self, x: u32, y: u32) -> Vec3 {
         let level = self.baked.highest();
-        level.texels[(y * self.baked.resolution + x) as usize].truncate()
+        level.texels[(y * self.baked.resolution + x) as usize]
     }
 
     fn covered(&self, x: u32, y: u32) -> bool {
@@ -347,7 +347,7 @@ fn bake_and_measure(scene: &Path) -> Measured {
             covered += outcome.baked().covered[at] as usize;
         }
         if t.interior && outcome.baked().covered[at] {
-            let got = outcome.baked().highest().texels[at].truncate();
+            let got = outcome.baked().highest().texels[at];
             max_error = max_error.max(max_channel(got - truth_at(t.position, 1.0)));
         }
     }

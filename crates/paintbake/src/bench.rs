@@ -472,7 +472,7 @@ fn blender_peer(
         }
         peer_levels.push(crate::bake::ShadeAtlas {
             shade,
-            texels: texels.iter().map(|t| t.truncate().extend(1.0)).collect(),
+            texels: texels.iter().map(|t| t.truncate()).collect(),
             mips: Vec::new(),
         });
     }

@@ -369,6 +369,27 @@ fn premultiplied(rgb: [f32; 3], alpha: f32) -> Vec4 {
     Vec4::new(rgb[0] * alpha, rgb[1] * alpha, rgb[2] * alpha, alpha)
 }
 
+/// A texel that the colour encoders (PNG, EXR, KTX2) write as four channels: a
+/// premultiplied or normal-map `Vec4` as it is, an opaque colour atlas's `Vec3` with
+/// alpha 1 (the colour atlases do not store their alpha, which is 1 everywhere).
+pub trait Rgba: Copy + Send + Sync {
+    fn rgba(self) -> Vec4;
+}
+
+impl Rgba for Vec4 {
+    #[inline]
+    fn rgba(self) -> Vec4 {
+        self
+    }
+}
+
+impl Rgba for glam::Vec3 {
+    #[inline]
+    fn rgba(self) -> Vec4 {
+        self.extend(1.0)
+    }
+}
+
 /// Opaque grey texels of single-channel values (each value in R, G and B, alpha 1): how
 /// scalar atlases (height, weight, masks) go through the colour encoders.
 pub fn grey_texels(values: &[f32]) -> Vec<Vec4> {

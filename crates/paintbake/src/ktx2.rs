@@ -14,7 +14,7 @@
 
 use glam::Vec4;
 
-use crate::imaging::Srgb8Encoder;
+use crate::imaging::{Rgba, Srgb8Encoder};
 
 const IDENTIFIER: [u8; 12] = [
     0xAB, b'K', b'T', b'X', b' ', b'2', b'0', 0xBB, b'\r', b'\n', 0x1A, b'\n',
@@ -43,11 +43,12 @@ impl Encoding {
 }
 
 /// The RGBA8 bytes of one level as the file stores them.
-pub fn level_bytes(texels: &[Vec4], encoding: Encoding) -> Vec<u8> {
+pub fn level_bytes(texels: &[impl Rgba], encoding: Encoding) -> Vec<u8> {
     let unorm = |v: f32| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
     let srgb = Srgb8Encoder::new();
     texels
         .iter()
+        .map(|t| t.rgba())
         .flat_map(|t| match encoding {
             Encoding::Srgb => [
                 srgb.encode(t.x),

@@ -117,18 +117,18 @@ pub fn reduce_planned<T: FillValue, W: MipWeight>(
 /// The full chain of an atlas, level 0 (a copy of `texels`) down to 1×1, down-sampled by
 /// coverage `weight` (1 for a covered surface texel, 0 for gutter; fractional weights such
 /// as a view painting's mask work too).
-pub fn coverage_chain(texels: &[Vec4], weight: &[f32], size: u32) -> Vec<Level> {
+pub fn coverage_chain<T: FillValue>(texels: &[T], weight: &[f32], size: u32) -> Vec<Level<T>> {
     coverage_chain_levels(texels, weight, size, level_count(size))
 }
 
 /// The first `levels` levels of [`coverage_chain`] (level 0 included), for callers that
 /// replace the rest.
-pub fn coverage_chain_levels(
-    texels: &[Vec4],
+pub fn coverage_chain_levels<T: FillValue>(
+    texels: &[T],
     weight: &[f32],
     size: u32,
     levels: u32,
-) -> Vec<Level> {
+) -> Vec<Level<T>> {
     let mut chain = vec![Level {
         size,
         texels: texels.to_vec(),
@@ -139,12 +139,12 @@ pub fn coverage_chain_levels(
 
 /// Levels 1..`levels` of [`coverage_chain`] without a copy of level 0 (an atlas-sized
 /// copy that callers keeping only the coarser levels would throw away at once).
-pub fn coverage_levels_below(
-    texels: &[Vec4],
+pub fn coverage_levels_below<T: FillValue>(
+    texels: &[T],
     weight: &[f32],
     size: u32,
     levels: u32,
-) -> Vec<Level> {
+) -> Vec<Level<T>> {
     coverage_levels_below_planned(texels, weight, size, levels, &PlanCache::default())
 }
 

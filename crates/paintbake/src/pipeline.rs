@@ -640,7 +640,7 @@ fn exr_files(dir: &Path, material: &str, baked: &Baked) -> Result<Vec<(PathBuf, 
     let mut jobs: Vec<(String, SideFile)> = Vec::new();
     for level in &baked.levels {
         let stem = format!("{material}_shade_{:.3}", level.shade);
-        jobs.push((format!("{stem}.exr"), SideFile::Exr(&level.texels)));
+        jobs.push((format!("{stem}.exr"), SideFile::ExrColour(&level.texels)));
         jobs.push((format!("{stem}.png"), SideFile::Srgb(&level.texels)));
     }
     if let Some(shininess) = &baked.shininess {
@@ -654,7 +654,10 @@ fn exr_files(dir: &Path, material: &str, baked: &Baked) -> Result<Vec<(PathBuf, 
         jobs.push((format!("{stem}_mask.png"), SideFile::Grey(&view.mask)));
         for level in &view.levels {
             let level_stem = format!("{stem}_shade_{:.3}", level.shade);
-            jobs.push((format!("{level_stem}.exr"), SideFile::Exr(&level.texels)));
+            jobs.push((
+                format!("{level_stem}.exr"),
+                SideFile::ExrColour(&level.texels),
+            ));
             jobs.push((format!("{level_stem}.png"), SideFile::Srgb(&level.texels)));
         }
     }
@@ -683,7 +686,9 @@ fn exr_files(dir: &Path, material: &str, baked: &Baked) -> Result<Vec<(PathBuf, 
 /// (`export::PngCompression`).
 enum SideFile<'a> {
     Exr(&'a [glam::Vec4]),
-    Srgb(&'a [glam::Vec4]),
+    /// A colour atlas, written with its alpha of 1.
+    ExrColour(&'a [glam::Vec3]),
+    Srgb(&'a [glam::Vec3]),
     Linear(&'a [glam::Vec4]),
     Grey(&'a [f32]),
 }
@@ -693,6 +698,7 @@ impl SideFile<'_> {
         let fast = export::PngCompression::Fast;
         match self {
             SideFile::Exr(texels) => export::encode_exr(texels, res, res),
+            SideFile::ExrColour(texels) => export::encode_exr(texels, res, res),
             SideFile::Srgb(texels) => export::encode_png_srgb_with(texels, res, res, fast),
             SideFile::Linear(texels) => export::encode_png_linear(texels, res, res),
             SideFile::Grey(values) => export::encode_png_grey_with(values, res, res, fast),

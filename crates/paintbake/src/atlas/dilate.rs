@@ -6,7 +6,7 @@
 //! ring at a time; each new texel takes the mean of its already-filled 8-neighbours, which
 //! continues colours smoothly across the gutter.
 
-use glam::Vec4;
+use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use super::TexelGeometry;
@@ -31,6 +31,10 @@ pub trait FillValue:
 
 impl FillValue for Vec4 {
     const ZERO: Self = Vec4::ZERO;
+}
+
+impl FillValue for Vec3 {
+    const ZERO: Self = Vec3::ZERO;
 }
 
 impl FillValue for f32 {
@@ -371,6 +375,44 @@ pub fn filled_atlas_in_place<T: FillValue>(
     }
     cache.plan(&filled, resolution).apply(&mut values);
     values
+}
+
+/// [`filled_atlas_planned`] from values that are not the atlas's own type, knowing of the
+/// texels only where each sits, as [`filled_atlas_in_place`] does: the atlas is a buffer
+/// of its own, filled band by band in parallel. The colour atlases come from four-lane
+/// sums (Σ m × colour and Σ m) but keep three lanes, so they cannot be made in their
+/// sums' buffer; the caller drops the sums once the atlas exists.
+pub fn filled_atlas_from<S: Sync, T: FillValue>(
+    index: &[u32],
+    resolution: usize,
+    values: &[S],
+    fallback: T,
+    define: impl Fn(&S) -> Option<T> + Sync,
+    cache: &PlanCache,
+) -> Vec<T> {
+    let size = resolution * resolution;
+    assert_eq!(index.len(), size, "one index entry per atlas position");
+    // Zeroed, then each band writes every one of its positions: a fresh block's pages are
+    // first touched by the parallel bands.
+    let mut atlas: Vec<T> = bytemuck::zeroed_vec(size);
+    let mut filled = vec![false; size];
+    let band = BAND_ROWS * resolution.max(1);
+    atlas
+        .par_chunks_mut(band)
+        .zip(filled.par_chunks_mut(band).zip(index.par_chunks(band)))
+        .for_each(|(atlas, (filled, index))| {
+            for ((out, filled), &i) in atlas.iter_mut().zip(filled).zip(index) {
+                let value = if i == NO_TEXEL {
+                    None
+                } else {
+                    define(&values[i as usize])
+                };
+                *filled = value.is_some();
+                *out = value.unwrap_or(fallback);
+            }
+        });
+    cache.plan(&filled, resolution).apply(&mut atlas);
+    atlas
 }
 
 /// Rows of the atlas per unit of parallel work in [`defined_values`] and in the bake's

@@ -12,7 +12,7 @@ use super::prepared::{Prepared, TexelFrames};
 use super::stream::PaintingSummary;
 use super::tiles::{LevelRule, TileContext, base_tile, view_tile};
 use super::{BakeOptions, BakeStats, Baked, PaintingStats, ShadeAtlas};
-use crate::atlas::dilate::{BAND_ROWS, PlanCache, filled_atlas_in_place};
+use crate::atlas::dilate::{BAND_ROWS, PlanCache, filled_atlas_from};
 use crate::atlas::{Texel, TexelGeometry};
 use crate::mesh::WorldGeometry;
 use crate::visibility::SceneBvh;
@@ -376,16 +376,16 @@ impl Accumulator {
             .par_iter()
             .zip(std::mem::take(&mut self.sums))
             .map(|(&shade, sums)| {
-                let atlas = filled_atlas_in_place(
+                // The level's sums are dropped as soon as its atlas exists.
+                let atlas = filled_atlas_from(
                     &index,
                     side,
-                    sums,
-                    Vec3::splat(0.5).extend(1.0),
-                    |sum| {
-                        (sum.w > options.min_weight).then(|| (sum.truncate() / sum.w).extend(1.0))
-                    },
+                    &sums,
+                    Vec3::splat(0.5),
+                    |sum: &Vec4| (sum.w > options.min_weight).then(|| sum.truncate() / sum.w),
                     &plans,
                 );
+                drop(sums);
                 ShadeAtlas {
                     shade,
                     texels: atlas,

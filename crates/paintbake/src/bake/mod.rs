@@ -100,11 +100,14 @@ pub struct ViewAtlas {
 #[derive(Clone, Debug)]
 pub struct ShadeAtlas {
     pub shade: f32,
-    /// Linear RGB with alpha 1, row-major, `resolution²` texels, gutters filled.
-    pub texels: Vec<Vec4>,
+    /// Linear RGB, row-major, `resolution²` texels, gutters filled. Its alpha is 1
+    /// everywhere, so it is not stored: 12 bytes a texel instead of 16 (at 8192² the five
+    /// colour atlases of the scale scene and their levels were 6.7 GiB as four lanes).
+    /// [`crate::imaging::Rgba`] gives it back wherever four channels are written.
+    pub texels: Vec<Vec3>,
     /// Levels 1.. of a custom mip chain when hand-painted levels shape it (see
     /// [`chains`]); empty when the automatic chain is all there is.
-    pub mips: Vec<Vec<Vec4>>,
+    pub mips: Vec<Vec<Vec3>>,
 }
 
 /// Per-painting figures for the report.

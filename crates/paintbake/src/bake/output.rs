@@ -6,7 +6,9 @@ use rayon::prelude::*;
 use super::stream::PaintingSummary;
 use super::{PaintingRole, ShadeAtlas, ViewAtlas, ViewEffect};
 use crate::atlas::TexelGeometry;
-use crate::atlas::dilate::{PlanCache, filled_atlas_in_place, filled_atlas_planned};
+use crate::atlas::dilate::{
+    PlanCache, filled_atlas_from, filled_atlas_in_place, filled_atlas_planned,
+};
 
 /// The normalised atlas of scalar sums, filled outwards from covered texels; `fallback`
 /// where nothing covers the atlas at all.
@@ -29,7 +31,7 @@ pub(super) fn scalar_atlas(
 }
 
 /// The atlases of a view painting from its summed mask and values (per shade of the
-/// painting, per texel), each made in its sums' own buffer; `index` is where each texel
+/// painting, per texel), the mask made in its sums' own buffer; `index` is where each texel
 /// sits in the `resolution²` atlas ([`TexelGeometry::index`]).
 pub(super) fn view_atlas(
     painting: &PaintingSummary,
@@ -48,17 +50,21 @@ pub(super) fn view_atlas(
                 .shades
                 .par_iter()
                 .zip(values)
-                .map(|(shade, values)| ShadeAtlas {
-                    shade: *shade,
-                    texels: filled_atlas_in_place(
+                .map(|(shade, values)| {
+                    let texels = filled_atlas_from(
                         index,
                         resolution,
-                        values,
-                        Vec3::splat(0.5).extend(1.0),
-                        |v| (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0)),
+                        &values,
+                        Vec3::splat(0.5),
+                        |v: &Vec4| (v.w > 0.0).then(|| v.truncate() / v.w),
                         plans,
-                    ),
-                    mips: Vec::new(),
+                    );
+                    drop(values);
+                    ShadeAtlas {
+                        shade: *shade,
+                        texels,
+                        mips: Vec::new(),
+                    }
                 })
                 .collect()
         },

@@ -528,7 +528,7 @@ mod tests {
     use crate::bake::{ViewEffect, bake};
     use crate::testkit::gradient_image;
     use crate::visibility::BvhPreset;
-    use glam::Vec4;
+    use glam::Vec3;
 
     /// The streamed bake adds a loaded batch run by run ([`Accumulator::add_batch`]); the
     /// one-at-a-time bake adds each painting over the whole atlas before the next. Both
@@ -591,7 +591,7 @@ mod tests {
         )
         .expect("paintings in memory load");
         let batched = batched.pop().expect("one atlas");
-        let bits = |v: &[Vec4]| -> Vec<[u32; 4]> {
+        let bits = |v: &[Vec3]| -> Vec<[u32; 3]> {
             v.iter().map(|t| t.to_array().map(f32::to_bits)).collect()
         };
         let bits1 = |v: &[f32]| -> Vec<u32> { v.iter().map(|x| x.to_bits()).collect() };

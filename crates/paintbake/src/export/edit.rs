@@ -18,7 +18,7 @@
 //!   atlas split vertices, every attribute, morph target and the indices re-written
 //!   through the split (the old accessors stay in the document, unreferenced).
 
-use glam::{Vec2, Vec4};
+use glam::{Vec2, Vec3, Vec4};
 use gltf_json::accessor::{ComponentType, Type};
 use rayon::prelude::*;
 use serde_json::{Map, Value, json};
@@ -227,7 +227,7 @@ struct MaterialPlan {
 #[derive(Clone, Copy)]
 enum AtlasImage<'a> {
     /// Linear colour, written sRGB.
-    Srgb(&'a [Vec4], u32),
+    Srgb(&'a [Vec3], u32),
     /// Linear data in [0,1] (normal maps), written without the sRGB curve.
     Linear(&'a [Vec4], u32),
     /// One linear channel.

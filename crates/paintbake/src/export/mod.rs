@@ -23,7 +23,7 @@ pub mod package;
 use glam::{Vec3, Vec4};
 
 use crate::error::{Error, Result};
-use crate::imaging::Srgb8Encoder;
+use crate::imaging::{Rgba, Srgb8Encoder};
 use crate::scene::BlendMode;
 use crate::shading::Light;
 
@@ -67,13 +67,13 @@ pub enum PngCompression {
 }
 
 /// Encodes a linear atlas as an 8-bit sRGB RGB PNG.
-pub fn encode_png_srgb(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
+pub fn encode_png_srgb(texels: &[impl Rgba], width: u32, height: u32) -> Result<Vec<u8>> {
     encode_png_srgb_with(texels, width, height, PngCompression::Small)
 }
 
 /// [`encode_png_srgb`] at a chosen compression.
 pub fn encode_png_srgb_with(
-    texels: &[Vec4],
+    texels: &[impl Rgba],
     width: u32,
     height: u32,
     compression: PngCompression,
@@ -83,6 +83,7 @@ pub fn encode_png_srgb_with(
     let srgb = Srgb8Encoder::new();
     let mut rgb = vec![0u8; texels.len() * 3];
     for (out, t) in rgb.chunks_exact_mut(3).zip(texels) {
+        let t = t.rgba();
         out.copy_from_slice(&[srgb.encode(t.x), srgb.encode(t.y), srgb.encode(t.z)]);
     }
     encode_png_rgb8_with(&rgb, width, height, compression)
@@ -168,7 +169,7 @@ fn encode_png_with(
 }
 
 /// Encodes linear RGBA floats as an OpenEXR file.
-pub fn encode_exr(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
+pub fn encode_exr(texels: &[impl Rgba], width: u32, height: u32) -> Result<Vec<u8>> {
     use exr::prelude::{AnyChannel, AnyChannels, Encoding, FlatSamples, Image, WritableImage};
     let (w, h) = (width as usize, height as usize);
     if texels.len() != w * h {
@@ -183,7 +184,7 @@ pub fn encode_exr(texels: &[Vec4], width: u32, height: u32) -> Result<Vec<u8>> {
     // over as planes: the writer copies whole rows of them, where a per-pixel closure
     // took 30 ms per 1024² atlas. The planes are a copy of the atlas while it is encoded
     // (1 GiB at 8192²), as the encoded file is.
-    let plane = |c: usize| FlatSamples::F32(texels.iter().map(|t| t[c]).collect());
+    let plane = |c: usize| FlatSamples::F32(texels.iter().map(|t| t.rgba()[c]).collect());
     let channels = AnyChannels::sort(
         ["R", "G", "B", "A"]
             .into_iter()

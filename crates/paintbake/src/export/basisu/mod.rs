@@ -16,6 +16,9 @@
 use basis_universal::{BasisTextureFormat, ColorSpace, Compressor, CompressorParams};
 
 use glam::Vec4;
+
+use crate::atlas::dilate::FillValue;
+use crate::imaging::Rgba;
 use serde_json::Value;
 
 use crate::atlas::MaterialAtlas;
@@ -318,15 +321,26 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             .to_string()
     };
     let stem = super::package::file_safe(&bake.atlas.name);
-    let chain = |level0: &[Vec4], custom: &[Vec<Vec4>], weight: &[f32]| {
-        let automatic = crate::mips::coverage_chain(level0, weight, res);
-        let mut levels: Vec<(u32, Vec<Vec4>)> = vec![(res, level0.to_vec())];
-        for (i, level) in automatic.into_iter().enumerate().skip(1) {
-            let texels = custom.get(i - 1).cloned().unwrap_or(level.texels);
+    // The chain is reduced in the atlas's own type (a colour atlas's three lanes reduce
+    // as the same lanes of four would) and written out as four-lane texels.
+    fn chain_of<T: FillValue + Rgba>(
+        level0: &[T],
+        custom: &[Vec<T>],
+        weight: &[f32],
+        res: u32,
+    ) -> Vec<(u32, Vec<Vec4>)> {
+        let rgba = |texels: &[T]| texels.iter().map(|t| t.rgba()).collect::<Vec<Vec4>>();
+        let automatic =
+            crate::mips::coverage_levels_below(level0, weight, res, crate::mips::level_count(res));
+        let mut levels: Vec<(u32, Vec<Vec4>)> = vec![(res, rgba(level0))];
+        for (i, level) in automatic.into_iter().enumerate() {
+            let texels = custom
+                .get(i)
+                .map_or_else(|| rgba(&level.texels), |c| rgba(c));
             levels.push((level.size, texels));
         }
         levels
-    };
+    }
     let grey = crate::imaging::grey_texels;
     let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
     let surface: Vec<f32> = bake.baked.surface.iter().map(|&s| s as u8 as f32).collect();
@@ -361,7 +375,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             format!("{stem}_shade_{:.3}.ktx2", level.shade),
             Content::Colour,
             Encoding::Srgb,
-            chain(&level.texels, &level.mips, &coverage),
+            chain_of(&level.texels, &level.mips, &coverage, res),
             level.mips.len(),
         );
     }
@@ -373,7 +387,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             format!("{view_stem}_mask.ktx2"),
             Content::Data,
             Encoding::Unorm,
-            chain(&grey(&view.mask), &mask_mips, &surface),
+            chain_of(&grey(&view.mask), &mask_mips, &surface, res),
             mask_mips.len(),
         );
         for (r, level) in r.shade_levels.iter().zip(&view.levels) {
@@ -382,7 +396,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
                 format!("{view_stem}_shade_{:.3}.ktx2", level.shade),
                 Content::Colour,
                 Encoding::Srgb,
-                chain(&level.texels, &level.mips, &view.mask),
+                chain_of(&level.texels, &level.mips, &view.mask, res),
                 level.mips.len(),
             );
         }
@@ -393,7 +407,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             format!("{stem}_shininess.ktx2"),
             Content::Data,
             Encoding::Unorm,
-            chain(&grey(values), &[], &surface),
+            chain_of(&grey(values), &[], &surface, res),
             0,
         );
     }
@@ -403,7 +417,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             format!("{stem}_coverage.ktx2"),
             Content::Data,
             Encoding::Unorm,
-            chain(&grey(&coverage), &[], &surface),
+            chain_of(&grey(&coverage), &[], &surface, res),
             0,
         );
     }
@@ -415,7 +429,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             format!("{stem}_normal.ktx2"),
             Content::Normal,
             Encoding::Unorm,
-            chain(normals, &[], &surface),
+            chain_of(normals, &[], &surface, res),
             0,
         );
     }
