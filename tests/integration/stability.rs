@@ -331,7 +331,7 @@ fn bake_and_measure(scene: &Path) -> Measured {
         let seen = seen_texels(&outcome.bvh, &geometry, outcome.texels(), v);
         for ((a, t), seen) in admitted.iter_mut().zip(&outcome.texels().texels).zip(seen) {
             let angle = t
-                .normal
+                .normal(&geometry)
                 .dot(v.camera.to_camera(t.position))
                 .clamp(-1.0, 1.0)
                 .acos();
@@ -473,9 +473,10 @@ fn grazing_sphere_rim_has_no_acne() {
     let (mut acne, mut isolated, mut considered) = (0, 0, 0);
     // The smallest angle at which a texel inside α_m has no weight, if any has none.
     let mut worst_missing: Option<f32> = None;
+    let geometry = mesh.world();
     for t in bake.texels.texels.iter().filter(|t| t.interior) {
         let alpha = t
-            .normal
+            .normal(&geometry)
             .dot((eye - t.position).normalize())
             .clamp(-1.0, 1.0)
             .acos();

@@ -73,7 +73,7 @@ pub fn normal_map(
         // Per unit of u and v: one texel is 1/res of the atlas.
         let h_u = derivative(x, y, 1, 0) * res as f32;
         let h_v = derivative(x, y, 0, 1) * res as f32;
-        let n = texel.normal;
+        let n = texel.normal(geometry);
         let perturbed = (n - (h_u * grad_u + h_v * grad_v)).normalize_or(n);
         let frame = decoding_frame(geometry, texel.triangle, texel.bary, n);
         encode(frame, perturbed)
@@ -186,7 +186,12 @@ mod tests {
         let expected = Vec3::new(-slope, 0.0, 1.0).normalize();
         for texel in texels.texels.iter().filter(|t| t.interior) {
             let rgb = normals[(texel.y * res + texel.x) as usize].truncate();
-            let frame = decoding_frame(&geometry, texel.triangle, texel.bary, texel.normal);
+            let frame = decoding_frame(
+                &geometry,
+                texel.triangle,
+                texel.bary,
+                texel.normal(&geometry),
+            );
             let decoded = decode(frame, rgb);
             assert!(
                 (decoded - expected).length() < 1e-4,

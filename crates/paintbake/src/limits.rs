@@ -145,7 +145,7 @@ pub struct BakeSize {
     pub resolution: u32,
     /// Materials that may be painted (each gets its own atlases).
     pub materials: u64,
-    /// Colour atlases per material (linear RGBA floats): the base shade levels, each view
+    /// Colour atlases per material (linear RGB floats): the base shade levels, each view
     /// painting's levels, and the normal map when a painting has a bump image.
     pub colour_layers: u64,
     /// One-channel atlases per material: coverage, weight, each view painting's mask, and
@@ -158,21 +158,22 @@ pub struct BakeSize {
 }
 
 impl BakeSize {
-    /// Bytes per atlas texel while the paintings are resampled and the atlases finished:
-    /// the texel's geometry (48, counted as if every texel were surface) and position
-    /// index (4), the finished coverage and weight atlases and the dilation plans (8).
-    const RESAMPLING_TEXEL_BYTES: u64 = 60;
-    /// Bytes per atlas texel and colour layer then: its running sums (16); each atlas is
-    /// made in its sums' own buffer, so the two never add.
+    /// Bytes per atlas texel while the paintings are resampled, the phase the bake peaks
+    /// in: the texel's geometry (36, counted as if every texel were surface) and position
+    /// index (4), and the coverage and surface masks (2). The atlases are finished after
+    /// the geometry is dropped, one colour atlas at a time beside its sums (12 of the 36).
+    const RESAMPLING_TEXEL_BYTES: u64 = 42;
+    /// Bytes per atlas texel and colour layer then: its running sums (16).
     const RESAMPLING_COLOUR_BYTES: u64 = 16;
     /// The same per one-channel layer: at most a weighted sum and its weight (8).
     const RESAMPLING_SCALAR_BYTES: u64 = 8;
     /// Bytes per atlas texel once the texels are dropped, while the atlases are encoded:
     /// the surface and coverage masks and the PNG encoders' buffers.
     const EXPORT_TEXEL_BYTES: u64 = 8;
-    /// The same per colour layer: the atlas (16), the automatic mip levels above a
-    /// hand-painted level (up to a third of that) and its 8-bit copy for the encoder.
-    const EXPORT_COLOUR_BYTES: u64 = 22;
+    /// The same per colour layer: the atlas (12, three lanes), the automatic mip levels
+    /// above a hand-painted level (up to a third of that) and its 8-bit copy for the
+    /// encoder.
+    const EXPORT_COLOUR_BYTES: u64 = 18;
     /// The same per one-channel layer (4, its mip levels and 8-bit copy).
     const EXPORT_SCALAR_BYTES: u64 = 6;
     /// Bytes per triangle: world geometry, the BVH and the texel raster's tables.
@@ -416,8 +417,9 @@ mod tests {
 
     /// The figures are calibrated on docs/limits.md's measurement: the scale scene at
     /// 8192² (`scale scene DIR 100000`, five colour and three one-channel atlases, 3.2M
-    /// painting pixels, 99,880 triangles) peaked at 8,160 MiB under `/usr/bin/time`. The
-    /// estimate must stay above that, and not far above it.
+    /// painting pixels, 99,880 triangles) peaked at 7,013 MiB under `/usr/bin/time`. The
+    /// estimate must stay above that, and not far above it: it counts every atlas texel as
+    /// a surface texel (81% are here), and it is 1.38 times the peak.
     #[test]
     fn the_estimate_lies_a_little_above_the_measured_8192_peak() {
         let scale_scene = BakeSize {
@@ -428,10 +430,10 @@ mod tests {
             painting_pixels: 3_194_880,
             triangles: 99_880,
         };
-        let measured: u64 = 8_160 << 20;
+        let measured: u64 = 7_013 << 20;
         let estimate = scale_scene.estimate();
         assert!(
-            estimate > measured && estimate < measured * 135 / 100,
+            estimate > measured && estimate < measured * 140 / 100,
             "{} against {}",
             human_bytes(estimate),
             human_bytes(measured)

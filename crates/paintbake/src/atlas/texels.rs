@@ -22,10 +22,17 @@ pub struct Texel {
     /// Barycentric weights of vertices 1 and 2 (vertex 0 gets `1 - b.x - b.y`).
     pub bary: Vec2,
     pub position: Vec3,
-    /// Unit interpolated shading normal.
-    pub normal: Vec3,
     /// Whether the texel centre lies inside its triangle (not an edge texel).
     pub interior: bool,
+}
+
+impl Texel {
+    /// The unit interpolated shading normal at the texel, computed from its triangle and
+    /// barycentrics as its position was. Only the normal map asks for it, so it is not
+    /// stored: 36 bytes a texel instead of 48 (0.6 GiB of the 8192² scale bake's peak).
+    pub fn normal(&self, geometry: &WorldGeometry) -> Vec3 {
+        shading_normal(geometry, self.triangle, self.bary)
+    }
 }
 
 /// Every texel the bake writes, in row-major order, and the lookup from atlas position.
@@ -346,35 +353,38 @@ fn rasterize_band(
         let Some(claim) = claim else { continue };
         let x = (i % width) as u32;
         let y = y0 + (i / width) as u32;
-        let (position, normal) = surface_point(geometry, claim.triangle, claim.bary);
         texels.push(Texel {
             x,
             y,
             triangle: claim.triangle,
             bary: claim.bary,
-            position,
-            normal,
+            position: surface_point(geometry, claim.triangle, claim.bary),
             interior: claim.distance == 0.0,
         });
     }
     (texels, overlaps)
 }
 
-/// The surface point and unit shading normal of triangle `t` at barycentrics `bary`
-/// (weights of vertices 1 and 2).
-fn surface_point(geometry: &WorldGeometry, t: u32, bary: Vec2) -> (Vec3, Vec3) {
+/// The surface point of triangle `t` at barycentrics `bary` (weights of vertices 1 and 2).
+fn surface_point(geometry: &WorldGeometry, t: u32, bary: Vec2) -> Vec3 {
     let tri = geometry.triangles[t as usize];
     let w = [1.0 - bary.x - bary.y, bary.x, bary.y];
-    let position = (0..3)
+    (0..3)
         .map(|k| geometry.positions[tri[k] as usize] * w[k])
-        .sum();
+        .sum()
+}
+
+/// The unit shading normal of triangle `t` at barycentrics `bary`: the vertex normals
+/// interpolated, or the face normal where they cancel out.
+fn shading_normal(geometry: &WorldGeometry, t: u32, bary: Vec2) -> Vec3 {
+    let tri = geometry.triangles[t as usize];
+    let w = [1.0 - bary.x - bary.y, bary.x, bary.y];
     let normal: Vec3 = (0..3)
         .map(|k| geometry.normals[tri[k] as usize] * w[k])
         .sum();
-    let normal = normal
+    normal
         .try_normalize()
-        .unwrap_or(geometry.face_normals[t as usize]);
-    (position, normal)
+        .unwrap_or(geometry.face_normals[t as usize])
 }
 
 /// The texels of every instance: for each texel on a primary part's triangle, the same
@@ -402,11 +412,9 @@ fn instance_copies(
                 continue;
             }
             let triangle = texel.triangle - first + instance;
-            let (position, normal) = surface_point(geometry, triangle, texel.bary);
             copies.push(Texel {
                 triangle,
-                position,
-                normal,
+                position: surface_point(geometry, triangle, texel.bary),
                 ..*texel
             });
             copy_of.push(i as u32);

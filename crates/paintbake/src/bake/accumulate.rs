@@ -13,6 +13,7 @@ use super::stream::PaintingSummary;
 use super::tiles::{LevelRule, TileContext, base_tile, view_tile};
 use super::{BakeOptions, BakeStats, Baked, PaintingStats, ShadeAtlas};
 use crate::atlas::dilate::{BAND_ROWS, PlanCache, filled_atlas_from};
+use crate::atlas::texels::NO_TEXEL;
 use crate::atlas::{Texel, TexelGeometry};
 use crate::mesh::WorldGeometry;
 use crate::visibility::SceneBvh;
@@ -263,9 +264,9 @@ impl Accumulator {
 
     /// The finished atlases: instance copies folded into their texels, then per level the
     /// normalised sums, filled over uncovered texels and dilated over the gutter. Every
-    /// buffer of sums is dropped as soon as the atlases made from it exist, and the colour
-    /// and mask atlases are made in their sums' own buffers
-    /// ([`filled_atlas_in_place`]).
+    /// buffer of sums is dropped as soon as the atlases made from it exist. The colour
+    /// atlases (three lanes) are made beside their four-lane sums, one at a time
+    /// ([`filled_atlas_from`]); the view masks are made in their sums' own buffers.
     ///
     /// Texels given owned are dropped, all but their position index, once the atlases
     /// that need their surface points (coverage, shininess, height, normals) are made and
@@ -317,15 +318,13 @@ impl Accumulator {
         let resolution = texels.resolution;
         let size = (resolution * resolution) as usize;
         let mut covered = vec![false; size];
-        let mut atlas_weight = vec![0f32; size];
-        let (sums, weight) = (&self.sums, &self.weight);
+        let sums = &self.sums;
         let band = BAND_ROWS * resolution as usize;
         // Per band of rows: (covered, uncovered) interior texels.
         let (covered_count, uncovered) = covered
             .par_chunks_mut(band)
-            .zip(atlas_weight.par_chunks_mut(band))
             .enumerate()
-            .map(|(b, (covered, atlas_weight))| {
+            .map(|(b, covered)| {
                 let mut counts = (0, 0);
                 for (i, t, at) in texels.band(b, BAND_ROWS) {
                     let is_covered = sums.iter().any(|level| level[i].w > options.min_weight);
@@ -337,12 +336,10 @@ impl Accumulator {
                         }
                     }
                     covered[at] = is_covered;
-                    atlas_weight[at] = weight[i];
                 }
                 counts
             })
             .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-        drop(std::mem::take(&mut self.weight));
 
         let plans = PlanCache::default();
         let shininess = layout.with_shininess.then(|| {
@@ -370,10 +367,29 @@ impl Accumulator {
             Cow::Owned(texels) => Cow::Owned(texels.index),
             Cow::Borrowed(texels) => Cow::Borrowed(&texels.index),
         };
+        // The weight atlas is spread out of its sums only now: beside the surface points
+        // and every sum it was the 8192² bake's peak.
+        let mut atlas_weight = vec![0f32; size];
+        let weight = &self.weight;
+        atlas_weight
+            .par_chunks_mut(band)
+            .zip(index.par_chunks(band))
+            .for_each(|(atlas_weight, index)| {
+                for (out, &i) in atlas_weight.iter_mut().zip(index) {
+                    if i != NO_TEXEL {
+                        *out = weight[i as usize];
+                    }
+                }
+            });
+        drop(std::mem::take(&mut self.weight));
         let side = resolution as usize;
+        // One level after another, each filled band by band in parallel: a level's atlas
+        // exists beside its sums until it is made (0.75 GiB and 0.8 GiB at 8192²), so
+        // levels made two at a time were the 8192² bake's peak. They share one dilation
+        // plan, which the first makes while the others would have waited for it anyway.
         let levels = layout
             .levels
-            .par_iter()
+            .iter()
             .zip(std::mem::take(&mut self.sums))
             .map(|(&shade, sums)| {
                 // The level's sums are dropped as soon as its atlas exists.
@@ -393,7 +409,6 @@ impl Accumulator {
                 }
             })
             .collect();
-
         // Each view painting's sums are dropped as soon as its atlases are made.
         let view_sums: Vec<(Vec<f32>, Vec<Vec<Vec4>>)> = std::mem::take(&mut self.view_masks)
             .into_iter()

@@ -1,7 +1,6 @@
 //! From the summed weights to finished atlases: normalisation, fill and dilation.
 
 use glam::{Vec3, Vec4};
-use rayon::prelude::*;
 
 use super::stream::PaintingSummary;
 use super::{PaintingRole, ShadeAtlas, ViewAtlas, ViewEffect};
@@ -42,13 +41,15 @@ pub(super) fn view_atlas(
     plans: &PlanCache,
 ) -> ViewAtlas {
     // The mask and the levels have different coverage patterns, so one's dilation plan
-    // is made while the other fills.
+    // is made while the other fills. The levels are made one after another: each exists
+    // beside its sums until it is made (0.75 GiB and 0.8 GiB at 8192²), and two at once
+    // were the 8192² bake's peak.
     let (mask, levels) = rayon::join(
         || filled_atlas_in_place(index, resolution, mask_sums, 0.0, Some, plans),
         || {
             painting
                 .shades
-                .par_iter()
+                .iter()
                 .zip(values)
                 .map(|(shade, values)| {
                     let texels = filled_atlas_from(
