@@ -591,6 +591,55 @@ mod tests {
         }
     }
 
+    /// A three-lane atlas made from four-lane values has, lane for lane, the bits of the
+    /// four-lane atlas made in the values' buffer: what lets the colour atlases drop their
+    /// alpha with every output unchanged. On a real rasterisation, against the in-place
+    /// fill that the colour atlases used before.
+    #[test]
+    fn a_three_lane_atlas_from_four_lane_values_keeps_their_bits() {
+        let geometry = crate::demo::scale_mesh(2000).world();
+        for resolution in [37, 64] {
+            let texels = TexelGeometry::rasterize(&geometry, resolution);
+            let values: Vec<Vec4> = (0..texels.texels.len())
+                .map(|i| Vec4::new(i as f32 * 0.37, (i % 5) as f32, 0.5, (i % 3) as f32))
+                .collect();
+            let four_lanes = filled_atlas_in_place(
+                &texels.index,
+                resolution as usize,
+                values.clone(),
+                Vec3::splat(0.5).extend(1.0),
+                |v: Vec4| (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0)),
+                &PlanCache::default(),
+            );
+            let three_lanes = filled_atlas_from(
+                &texels.index,
+                resolution as usize,
+                &values,
+                Vec3::splat(0.5),
+                |v: &Vec4| (v.w > 0.0).then(|| v.truncate() / v.w),
+                &PlanCache::default(),
+            );
+            let rgb = |a: &[Vec4]| -> Vec<[u32; 3]> {
+                a.iter()
+                    .map(|v| v.truncate().to_array().map(f32::to_bits))
+                    .collect()
+            };
+            let bits = |a: &[Vec3]| -> Vec<[u32; 3]> {
+                a.iter().map(|v| v.to_array().map(f32::to_bits)).collect()
+            };
+            assert_eq!(bits(&three_lanes), rgb(&four_lanes), "{resolution}²");
+            assert!(
+                four_lanes.iter().all(|v| v.w == 1.0),
+                "alpha is 1 everywhere"
+            );
+            let undefined = values.iter().filter(|v| v.w == 0.0).count();
+            assert!(
+                undefined > 0 && texels.texels.len() > 100,
+                "a real atlas, with holes"
+            );
+        }
+    }
+
     /// Atlases one texel wide or tall, where a row has no texel on one side or the other.
     #[test]
     fn thin_atlases_fill_like_the_reference() {

@@ -409,6 +409,7 @@ impl Accumulator {
                 }
             })
             .collect();
+
         // Each view painting's sums are dropped as soon as its atlases are made.
         let view_sums: Vec<(Vec<f32>, Vec<Vec<Vec4>>)> = std::mem::take(&mut self.view_masks)
             .into_iter()
