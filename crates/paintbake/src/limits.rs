@@ -417,9 +417,9 @@ mod tests {
 
     /// The figures are calibrated on docs/limits.md's measurement: the scale scene at
     /// 8192² (`scale scene DIR 100000`, five colour and three one-channel atlases, 3.2M
-    /// painting pixels, 99,880 triangles) peaked at 7,013 MiB under `/usr/bin/time`. The
+    /// painting pixels, 99,880 triangles) peaked at 6,950 MiB under `/usr/bin/time`. The
     /// estimate must stay above that, and not far above it: it counts every atlas texel as
-    /// a surface texel (81% are here), and it is 1.38 times the peak.
+    /// a surface texel (81% are here), and it is 1.39 times the peak.
     #[test]
     fn the_estimate_lies_a_little_above_the_measured_8192_peak() {
         let scale_scene = BakeSize {
@@ -430,7 +430,7 @@ mod tests {
             painting_pixels: 3_194_880,
             triangles: 99_880,
         };
-        let measured: u64 = 7_013 << 20;
+        let measured: u64 = 6_950 << 20;
         let estimate = scale_scene.estimate();
         assert!(
             estimate > measured && estimate < measured * 140 / 100,

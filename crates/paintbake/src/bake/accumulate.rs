@@ -359,7 +359,6 @@ impl Accumulator {
         let normals = height
             .as_ref()
             .map(|height| crate::bump::normal_map(geometry, &texels, height, options.bump_depth));
-        let surface = texels.surface();
         let (overlapping_texels, instance_points) =
             (texels.overlapping_texels, texels.copies.len());
         // From here on only where each texel sits is needed.
@@ -367,6 +366,8 @@ impl Accumulator {
             Cow::Owned(texels) => Cow::Owned(texels.index),
             Cow::Borrowed(texels) => Cow::Borrowed(&texels.index),
         };
+        // `TexelGeometry::surface`, from the index alone once the points are gone.
+        let surface: Vec<bool> = index.par_iter().map(|&i| i != NO_TEXEL).collect();
         // The weight atlas is spread out of its sums only now: beside the surface points
         // and every sum it was the 8192² bake's peak.
         let mut atlas_weight = vec![0f32; size];
