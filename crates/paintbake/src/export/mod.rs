@@ -237,5 +237,16 @@ mod tests {
             );
         }
         assert!(encode_exr(&texels[1..], w, h).is_err());
+        // A three-lane colour atlas is written as the four-lane one with alpha 1.
+        let rgb: Vec<glam::Vec3> = texels.iter().map(|t| t.truncate()).collect();
+        let opaque: Vec<Vec4> = rgb.iter().map(|t| t.extend(1.0)).collect();
+        assert_eq!(
+            encode_exr(&rgb, w, h).unwrap(),
+            encode_exr(&opaque, w, h).unwrap()
+        );
+        assert_eq!(
+            encode_png_srgb(&rgb, w, h).unwrap(),
+            encode_png_srgb(&opaque, w, h).unwrap()
+        );
     }
 }

@@ -16,15 +16,14 @@
 use basis_universal::{BasisTextureFormat, ColorSpace, Compressor, CompressorParams};
 
 use glam::Vec4;
-
-use crate::atlas::dilate::FillValue;
-use crate::imaging::Rgba;
 use serde_json::Value;
 
 use crate::atlas::MaterialAtlas;
+use crate::atlas::dilate::FillValue;
 use crate::baker::MaterialBake;
 use crate::error::{Error, Result};
 use crate::extension::{EXTENSION, PaintedShading};
+use crate::imaging::Rgba;
 
 /// What an atlas holds, which chooses the encoder's error metric.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -303,6 +302,29 @@ pub struct Ktx2Encoded {
     pub report: Ktx2Report,
 }
 
+/// An atlas's KTX2 levels: the coverage-weighted chain of `level0` by `weight`, with
+/// `custom` (levels 1.. of a hand-painted chain) in place of the automatic levels it has.
+/// The chain is reduced in the atlas's own type (a colour atlas's three lanes reduce as
+/// the same lanes of four would) and written out as four-lane texels.
+fn chain_of<T: FillValue + Rgba>(
+    level0: &[T],
+    custom: &[Vec<T>],
+    weight: &[f32],
+    res: u32,
+) -> Vec<(u32, Vec<Vec4>)> {
+    let rgba = |texels: &[T]| texels.iter().map(|t| t.rgba()).collect::<Vec<Vec4>>();
+    let automatic =
+        crate::mips::coverage_levels_below(level0, weight, res, crate::mips::level_count(res));
+    let mut levels: Vec<(u32, Vec<Vec4>)> = vec![(res, rgba(level0))];
+    for (i, level) in automatic.into_iter().enumerate() {
+        let texels = custom
+            .get(i)
+            .map_or_else(|| rgba(&level.texels), |c| rgba(c));
+        levels.push((level.size, texels));
+    }
+    levels
+}
+
 /// The atlases of one painted material as KTX2 jobs, found through its typed extension in
 /// the edited `json` (so each texture is paired with its atlas by role, not by name).
 pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
@@ -321,26 +343,6 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             .to_string()
     };
     let stem = super::package::file_safe(&bake.atlas.name);
-    // The chain is reduced in the atlas's own type (a colour atlas's three lanes reduce
-    // as the same lanes of four would) and written out as four-lane texels.
-    fn chain_of<T: FillValue + Rgba>(
-        level0: &[T],
-        custom: &[Vec<T>],
-        weight: &[f32],
-        res: u32,
-    ) -> Vec<(u32, Vec<Vec4>)> {
-        let rgba = |texels: &[T]| texels.iter().map(|t| t.rgba()).collect::<Vec<Vec4>>();
-        let automatic =
-            crate::mips::coverage_levels_below(level0, weight, res, crate::mips::level_count(res));
-        let mut levels: Vec<(u32, Vec<Vec4>)> = vec![(res, rgba(level0))];
-        for (i, level) in automatic.into_iter().enumerate() {
-            let texels = custom
-                .get(i)
-                .map_or_else(|| rgba(&level.texels), |c| rgba(c));
-            levels.push((level.size, texels));
-        }
-        levels
-    }
     let grey = crate::imaging::grey_texels;
     let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
     let surface: Vec<f32> = bake.baked.surface.iter().map(|&s| s as u8 as f32).collect();
