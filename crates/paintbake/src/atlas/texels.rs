@@ -255,12 +255,19 @@ impl TexelGeometry {
 
     /// Per atlas position: whether it holds a surface texel (interior or rim).
     pub fn surface(&self) -> Vec<bool> {
-        self.index.iter().map(|&i| i != NO_TEXEL).collect()
+        surface_mask(&self.index)
     }
 
     pub fn interior_count(&self) -> usize {
         self.texels.iter().filter(|t| t.interior).count()
     }
+}
+
+/// Per atlas position of a position index ([`TexelGeometry::index`]): whether it holds a
+/// surface texel. From the index alone, so that the bake can make it after the texels'
+/// surface points are dropped; in parallel, as every atlas-sized fill is.
+pub fn surface_mask(index: &[u32]) -> Vec<bool> {
+    index.par_iter().map(|&i| i != NO_TEXEL).collect()
 }
 
 /// The best claim on one texel so far.

@@ -13,7 +13,7 @@ use super::stream::PaintingSummary;
 use super::tiles::{LevelRule, TileContext, base_tile, view_tile};
 use super::{BakeOptions, BakeStats, Baked, PaintingStats, ShadeAtlas};
 use crate::atlas::dilate::{BAND_ROWS, PlanCache, filled_atlas_from};
-use crate::atlas::texels::NO_TEXEL;
+use crate::atlas::texels::{NO_TEXEL, surface_mask};
 use crate::atlas::{Texel, TexelGeometry};
 use crate::mesh::WorldGeometry;
 use crate::visibility::SceneBvh;
@@ -366,8 +366,7 @@ impl Accumulator {
             Cow::Owned(texels) => Cow::Owned(texels.index),
             Cow::Borrowed(texels) => Cow::Borrowed(&texels.index),
         };
-        // `TexelGeometry::surface`, from the index alone once the points are gone.
-        let surface: Vec<bool> = index.par_iter().map(|&i| i != NO_TEXEL).collect();
+        let surface = surface_mask(&index);
         // The weight atlas is spread out of its sums only now: beside the surface points
         // and every sum it was the 8192² bake's peak.
         let mut atlas_weight = vec![0f32; size];
