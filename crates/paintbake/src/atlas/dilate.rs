@@ -332,53 +332,11 @@ pub fn filled_atlas_planned<T: FillValue>(
     atlas
 }
 
-/// [`filled_atlas_planned`] made in the buffer of the values it is made from, knowing of
-/// the texels only where each sits: `index` is [`TexelGeometry::index`] (the texel at
-/// each position of a `resolution²` atlas, or none), `values[i]` belongs to texel i, and
-/// `define` turns it into the atlas's value there (or leaves the texel undefined). The
-/// buffer grows to the atlas and is rewritten in place, so the atlas never exists beside
-/// the values (0.9 GB per atlas at 8192²), and the texels' surface points need not exist
-/// at all by then (2.6 GB at 8192²).
-///
-/// Texels are numbered in row-major order, so the texel at position p has an index of at
-/// most p. Walking the positions from the last, each write lands at the position being
-/// read or beyond it, and so beyond every texel not read yet. The walk is serial (its
-/// order is what makes it safe); the bake makes several atlases at once.
-pub fn filled_atlas_in_place<T: FillValue>(
-    index: &[u32],
-    resolution: usize,
-    mut values: Vec<T>,
-    fallback: T,
-    define: impl Fn(T) -> Option<T>,
-    cache: &PlanCache,
-) -> Vec<T> {
-    let size = resolution * resolution;
-    assert_eq!(index.len(), size, "one index entry per atlas position");
-    let count = values.len();
-    values.reserve_exact(size - count);
-    values.resize(size, fallback);
-    let mut filled = vec![false; size];
-    for at in (0..size).rev() {
-        let i = index[at];
-        values[at] = if i == NO_TEXEL {
-            fallback
-        } else {
-            debug_assert!((i as usize) < count && i as usize <= at);
-            match define(values[i as usize]) {
-                Some(v) => {
-                    filled[at] = true;
-                    v
-                }
-                None => fallback,
-            }
-        };
-    }
-    cache.plan(&filled, resolution).apply(&mut values);
-    values
-}
-
 /// [`filled_atlas_planned`] from values that are not the atlas's own type, knowing of the
-/// texels only where each sits, as [`filled_atlas_in_place`] does: the atlas is a buffer
+/// texels only where each sits: `index` is [`TexelGeometry::index`] (the texel at each
+/// position of a `resolution²` atlas, or none), `values[i]` belongs to texel i, and
+/// `define` turns it into the atlas's value there (or leaves the texel undefined), so the
+/// texels' surface points need not exist any more (2.6 GB at 8192²). The atlas is a buffer
 /// of its own, filled band by band in parallel. The colour atlases come from four-lane
 /// sums (Σ m × colour and Σ m) but keep three lanes, so they cannot be made in their
 /// sums' buffer; the caller drops the sums once the atlas exists.
@@ -388,6 +346,18 @@ pub fn filled_atlas_from<S: Sync, T: FillValue>(
     values: &[S],
     fallback: T,
     define: impl Fn(&S) -> Option<T> + Sync,
+    cache: &PlanCache,
+) -> Vec<T> {
+    filled_atlas_with(index, resolution, fallback, |i| define(&values[i]), cache)
+}
+
+/// [`filled_atlas_from`] with texel i's value, if defined, from `value(i)`: for values
+/// that are not a slice (the sparse sums of a view painting).
+pub fn filled_atlas_with<T: FillValue>(
+    index: &[u32],
+    resolution: usize,
+    fallback: T,
+    value: impl Fn(usize) -> Option<T> + Sync,
     cache: &PlanCache,
 ) -> Vec<T> {
     let size = resolution * resolution;
@@ -402,13 +372,13 @@ pub fn filled_atlas_from<S: Sync, T: FillValue>(
         .zip(filled.par_chunks_mut(band).zip(index.par_chunks(band)))
         .for_each(|(atlas, (filled, index))| {
             for ((out, filled), &i) in atlas.iter_mut().zip(filled).zip(index) {
-                let value = if i == NO_TEXEL {
+                let defined = if i == NO_TEXEL {
                     None
                 } else {
-                    define(&values[i as usize])
+                    value(i as usize)
                 };
-                *filled = value.is_some();
-                *out = value.unwrap_or(fallback);
+                *filled = defined.is_some();
+                *out = defined.unwrap_or(fallback);
             }
         });
     cache.plan(&filled, resolution).apply(&mut atlas);
@@ -556,10 +526,10 @@ mod tests {
         assert!(plan.len() > (w * h) / 2, "most of the atlas is filled");
     }
 
-    /// The atlas made in its values' own buffer is the atlas made beside them, to the
-    /// bit, on a real rasterisation (charts, gutters, rows with no texel at all).
+    /// The atlas made from the position index alone is the atlas made from the texels, to
+    /// the bit, on a real rasterisation (charts, gutters, rows with no texel at all).
     #[test]
-    fn an_atlas_made_in_place_is_the_atlas_made_beside_its_values() {
+    fn an_atlas_made_from_the_index_is_the_atlas_made_from_the_texels() {
         let geometry = crate::demo::scale_mesh(2000).world();
         for resolution in [37, 64] {
             let texels = TexelGeometry::rasterize(&geometry, resolution);
@@ -574,27 +544,25 @@ mod tests {
                 |i| define(values[i]),
                 &PlanCache::default(),
             );
-            let in_place = filled_atlas_in_place(
+            let from_index = filled_atlas_with(
                 &texels.index,
                 resolution as usize,
-                values.clone(),
                 fallback,
-                define,
+                |i| define(values[i]),
                 &PlanCache::default(),
             );
             let bits = |a: &[Vec4]| -> Vec<[u32; 4]> {
                 a.iter().map(|v| v.to_array().map(f32::to_bits)).collect()
             };
-            assert_eq!(bits(&in_place), bits(&beside), "{resolution}²");
+            assert_eq!(bits(&from_index), bits(&beside), "{resolution}²");
             let gutter = texels.surface().iter().filter(|&&s| !s).count();
             assert!(gutter > 0 && texels.texels.len() > 100, "a real atlas");
         }
     }
 
     /// A three-lane atlas made from four-lane values has, lane for lane, the bits of the
-    /// four-lane atlas made in the values' buffer: what lets the colour atlases drop their
-    /// alpha with every output unchanged. On a real rasterisation, against the in-place
-    /// fill that the colour atlases used before.
+    /// four-lane atlas: what lets the colour atlases drop their alpha with every output
+    /// unchanged. On a real rasterisation.
     #[test]
     fn a_three_lane_atlas_from_four_lane_values_keeps_their_bits() {
         let geometry = crate::demo::scale_mesh(2000).world();
@@ -603,12 +571,13 @@ mod tests {
             let values: Vec<Vec4> = (0..texels.texels.len())
                 .map(|i| Vec4::new(i as f32 * 0.37, (i % 5) as f32, 0.5, (i % 3) as f32))
                 .collect();
-            let four_lanes = filled_atlas_in_place(
-                &texels.index,
-                resolution as usize,
-                values.clone(),
+            let four_lanes = filled_atlas_planned(
+                &texels,
                 Vec3::splat(0.5).extend(1.0),
-                |v: Vec4| (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0)),
+                |i| {
+                    let v = values[i];
+                    (v.w > 0.0).then(|| (v.truncate() / v.w).extend(1.0))
+                },
                 &PlanCache::default(),
             );
             let three_lanes = filled_atlas_from(

@@ -9,6 +9,7 @@ use rayon::prelude::*;
 
 use super::output::{scalar_atlas, view_atlas};
 use super::prepared::{Prepared, TexelFrames};
+use super::sparse::{SparseRun, SparseSums};
 use super::stream::PaintingSummary;
 use super::tiles::{LevelRule, TileContext, base_tile, view_tile};
 use super::{BakeOptions, BakeStats, Baked, PaintingStats, ShadeAtlas};
@@ -60,11 +61,12 @@ impl Layout {
 
 /// Texels per unit of parallel work: small enough that two cores share an atlas evenly
 /// and that a run's texels and sums stay in cache while its painting passes over them.
-const RUN_TEXELS: usize = 2048;
+pub(super) const RUN_TEXELS: usize = 2048;
 
 /// One atlas's running sums: per surface point (texels, then their instance copies)
 /// Σ m_j × premultiplied t_j(d) per shade level (alpha: Σ m_j α_j(d)), Σ m_j, and the
-/// shininess, height and view-painting sums when the bake has them.
+/// shininess, height and view-painting sums when the bake has them. A view painting's
+/// sums exist only where it wrote ([`SparseSums`]).
 ///
 /// Each shade level (and each shade of a view painting) has a buffer of its own, so that
 /// finishing the atlases can drop a level's sums as soon as its atlas is made: at 8192²
@@ -76,9 +78,9 @@ pub(super) struct Accumulator {
     weight: Vec<f32>,
     shininess: Vec<Vec2>,
     height: Vec<Vec2>,
-    view_masks: Vec<Vec<f32>>,
+    view_masks: Vec<SparseSums<f32>>,
     /// Per view painting, per shade of that painting, per point.
-    view_values: Vec<Vec<Vec<Vec4>>>,
+    view_values: Vec<Vec<SparseSums<Vec4>>>,
     frames: TexelFrames,
     stats: Vec<PaintingStats>,
     rays: u64,
@@ -91,7 +93,8 @@ impl Accumulator {
         geometry: &WorldGeometry,
         texels: &TexelGeometry,
     ) -> Self {
-        let n = texels.texels.len() + texels.copies.len();
+        let (count, copies) = (texels.texels.len(), texels.copies.len());
+        let n = count + copies;
         // Zeroed allocations, not `vec![Vec4::ZERO; n]`: the standard library recognises
         // zero only for primitive elements and filled the glam vectors one by one, on this
         // thread, before any painting started. That memset touched every fresh page of
@@ -104,11 +107,15 @@ impl Accumulator {
             weight: vec![0.0; n],
             shininess: bytemuck::zeroed_vec(if layout.with_shininess { n } else { 0 }),
             height: bytemuck::zeroed_vec(if layout.with_bump { n } else { 0 }),
-            view_masks: layout.view_shades.iter().map(|_| vec![0.0; n]).collect(),
+            view_masks: layout
+                .view_shades
+                .iter()
+                .map(|_| SparseSums::new(count, copies))
+                .collect(),
             view_values: layout
                 .view_shades
                 .iter()
-                .map(|&s| (0..s).map(|_| zeroed(n)).collect())
+                .map(|&s| (0..s).map(|_| SparseSums::new(count, copies)).collect())
                 .collect(),
             frames: TexelFrames::new(geometry, texels.resolution),
             stats: paintings
@@ -190,10 +197,14 @@ impl Accumulator {
             let height = split_runs(&mut self.height, first, end, runs);
             let mut views: Vec<Vec<ViewRun>> = (0..runs).map(|_| Vec::new()).collect();
             for (masks, values) in self.view_masks.iter_mut().zip(self.view_values.iter_mut()) {
-                let masks = masks[first..end].chunks_mut(RUN_TEXELS);
-                let values = split_columns(values, first, end, runs);
-                for (run, pair) in views.iter_mut().zip(masks.zip(values)) {
-                    run.push(pair);
+                let masks = masks.runs(first, end, RUN_TEXELS);
+                let mut values: Vec<_> = values
+                    .iter_mut()
+                    .map(|v| v.runs(first, end, RUN_TEXELS).into_iter())
+                    .collect();
+                for (run, masks) in views.iter_mut().zip(masks) {
+                    let values = values.iter_mut().filter_map(Iterator::next).collect();
+                    run.push((masks, values));
                 }
             }
             let run_sums: Vec<RunSums> = sums
@@ -304,15 +315,21 @@ impl Accumulator {
                     self.height[to] += add;
                 }
                 for mask in &mut self.view_masks {
-                    let add = mask[from];
-                    mask[to] = (mask[to] + add).min(1.0);
+                    let add = mask.get(from);
+                    mask.put(to, (mask.get(to) + add).min(1.0));
                 }
             }
             self.weight.truncate(texel_count);
             self.view_masks
                 .iter_mut()
-                .for_each(|mask| mask.truncate(texel_count));
-            self.view_values.iter_mut().flatten().for_each(fold);
+                .for_each(SparseSums::truncate_to_texels);
+            for values in self.view_values.iter_mut().flatten() {
+                for (c, &owner) in texels.copy_of.iter().enumerate() {
+                    let add = values.get(texel_count + c);
+                    values.put(owner as usize, values.get(owner as usize) + add);
+                }
+                values.truncate_to_texels();
+            }
         }
         let default_shininess = options.shininess / 255.0;
         let resolution = texels.resolution;
@@ -411,10 +428,11 @@ impl Accumulator {
             .collect();
 
         // Each view painting's sums are dropped as soon as its atlases are made.
-        let view_sums: Vec<(Vec<f32>, Vec<Vec<Vec4>>)> = std::mem::take(&mut self.view_masks)
-            .into_iter()
-            .zip(std::mem::take(&mut self.view_values))
-            .collect();
+        let view_sums: Vec<(SparseSums<f32>, Vec<SparseSums<Vec4>>)> =
+            std::mem::take(&mut self.view_masks)
+                .into_iter()
+                .zip(std::mem::take(&mut self.view_values))
+                .collect();
         let jobs: Vec<_> = paintings
             .iter()
             .zip(&layout.view_slot)
@@ -466,8 +484,8 @@ struct RunSums<'a> {
     views: Vec<ViewRun<'a>>,
 }
 
-/// One run's slices of a view painting's sums: its masks, and per shade its values.
-type ViewRun<'a> = (&'a mut [f32], Vec<&'a mut [Vec4]>);
+/// One run's blocks of a view painting's sums: its masks, and per shade its values.
+type ViewRun<'a> = (SparseRun<'a, f32>, Vec<SparseRun<'a, Vec4>>);
 
 /// What every run of one painting's pass shares.
 struct Shared<'a> {

@@ -31,6 +31,7 @@ pub mod chains;
 pub mod options;
 mod output;
 mod prepared;
+mod sparse;
 pub mod stream;
 mod tiles;
 

@@ -2,12 +2,11 @@
 
 use glam::{Vec3, Vec4};
 
+use super::sparse::SparseSums;
 use super::stream::PaintingSummary;
 use super::{PaintingRole, ShadeAtlas, ViewAtlas, ViewEffect};
 use crate::atlas::TexelGeometry;
-use crate::atlas::dilate::{
-    PlanCache, filled_atlas_from, filled_atlas_in_place, filled_atlas_planned,
-};
+use crate::atlas::dilate::{PlanCache, filled_atlas_planned, filled_atlas_with};
 
 /// The normalised atlas of scalar sums, filled outwards from covered texels; `fallback`
 /// where nothing covers the atlas at all.
@@ -30,14 +29,14 @@ pub(super) fn scalar_atlas(
 }
 
 /// The atlases of a view painting from its summed mask and values (per shade of the
-/// painting, per texel), the mask made in its sums' own buffer; `index` is where each texel
-/// sits in the `resolution²` atlas ([`TexelGeometry::index`]).
+/// painting, per texel); `index` is where each texel sits in the `resolution²` atlas
+/// ([`TexelGeometry::index`]).
 pub(super) fn view_atlas(
     painting: &PaintingSummary,
     index: &[u32],
     resolution: usize,
-    mask_sums: Vec<f32>,
-    values: Vec<Vec<Vec4>>,
+    mask_sums: SparseSums<f32>,
+    values: Vec<SparseSums<Vec4>>,
     plans: &PlanCache,
 ) -> ViewAtlas {
     // The mask and the levels have different coverage patterns, so one's dilation plan
@@ -45,21 +44,22 @@ pub(super) fn view_atlas(
     // beside its sums until it is made (0.75 GiB and 0.8 GiB at 8192²), and two at once
     // were the 8192² bake's peak.
     let (mask, levels) = rayon::join(
-        || filled_atlas_in_place(index, resolution, mask_sums, 0.0, Some, plans),
+        || {
+            let mask = |i| Some(mask_sums.get(i));
+            filled_atlas_with(index, resolution, 0.0, mask, plans)
+        },
         || {
             painting
                 .shades
                 .iter()
                 .zip(values)
                 .map(|(shade, values)| {
-                    let texels = filled_atlas_from(
-                        index,
-                        resolution,
-                        &values,
-                        Vec3::splat(0.5),
-                        |v: &Vec4| (v.w > 0.0).then(|| v.truncate() / v.w),
-                        plans,
-                    );
+                    let colour = |i| {
+                        let v: Vec4 = values.get(i);
+                        (v.w > 0.0).then(|| v.truncate() / v.w)
+                    };
+                    let texels =
+                        filled_atlas_with(index, resolution, Vec3::splat(0.5), colour, plans);
                     drop(values);
                     ShadeAtlas {
                         shade: *shade,

@@ -6,6 +6,7 @@
 use glam::{Vec2, Vec4};
 
 use super::prepared::{Prepared, TexelFrames};
+use super::sparse::SparseRun;
 use crate::atlas::Texel;
 use crate::mesh::WorldGeometry;
 use crate::sampling::GridTaps;
@@ -70,18 +71,24 @@ pub(super) struct TileContext<'a> {
 /// Resamples one view-dependent painting over one run: per texel the mask weight
 /// (visibility × mask × the largest alpha of its shade images, averaged over sub-samples)
 /// and each shade image's premultiplied value (`values_out`: per shade, per texel);
-/// returns the texels it covers.
+/// returns the texels it covers. A texel's sums are added up here and stored once, so
+/// that a texel the painting leaves at zero allocates none of the sparse sums.
 pub(super) fn view_tile(
     painting: &Prepared,
     tile: &TileContext,
-    mask_out: &mut [f32],
-    values_out: &mut [&mut [Vec4]],
+    mask_out: &mut SparseRun<f32>,
+    values_out: &mut [SparseRun<Vec4>],
 ) -> usize {
     let per = tile.per_texel;
     let mut covered = 0;
-    for (k, (mask_sum, texel)) in mask_out.iter_mut().zip(tile.texels).enumerate() {
+    let mut values = vec![Vec4::ZERO; values_out.len()];
+    for (k, texel) in tile.texels.iter().enumerate() {
         if !painting.accept[texel.triangle as usize] {
             continue;
+        }
+        let mut mask_sum = mask_out.get(k);
+        for (value, out) in values.iter_mut().zip(values_out.iter()) {
+            *value = out.get(k);
         }
         let footprint_world = tile.frames.size[texel.triangle as usize] / tile.edge as f32;
         for sample in &tile.samples[k * per..(k + 1) * per] {
@@ -96,22 +103,24 @@ pub(super) fn view_tile(
                 continue;
             }
             let mut alpha = 0f32;
-            for (values, (_, image)) in values_out.iter_mut().zip(&painting.shades) {
+            for (value, (_, image)) in values.iter_mut().zip(&painting.shades) {
                 let v = image.sample_with(sight, &taps, footprint);
                 alpha = alpha.max(v.w);
-                values[k] += v / per as f32;
+                *value += v / per as f32;
             }
-            *mask_sum += mask * alpha / per as f32;
+            mask_sum += mask * alpha / per as f32;
         }
         // Below the weight threshold a texel says nothing, as with the base coat.
-        if *mask_sum <= tile.min_weight {
-            *mask_sum = 0.0;
-            values_out
-                .iter_mut()
-                .for_each(|values| values[k] = Vec4::ZERO);
-            continue;
+        let says_something = mask_sum > tile.min_weight;
+        if !says_something {
+            mask_sum = 0.0;
+            values.fill(Vec4::ZERO);
         }
-        covered += 1;
+        mask_out.put(k, mask_sum);
+        for (value, out) in values.iter().zip(values_out.iter_mut()) {
+            out.put(k, *value);
+        }
+        covered += says_something as usize;
     }
     covered
 }
