@@ -146,7 +146,12 @@ struct MemoryBake {
 
 impl MemoryBake {
     fn weight(&self, x: u32, y: u32) -> f32 {
-        self.baked.weight[(y * self.baked.resolution + x) as usize]
+        let weight = self
+            .baked
+            .weight
+            .as_ref()
+            .expect("the bake keeps its weight atlas");
+        weight[(y * self.baked.resolution + x) as usize]
     }
 
     fn lit(&self, x: u32, y: u32) -> Vec3 {
@@ -192,7 +197,10 @@ fn bake_in_memory(
         &texels,
         &bvh,
         &inputs,
-        &BakeOptions::default(),
+        &BakeOptions {
+            weight_atlas: true,
+            ..Default::default()
+        },
         &|_| {},
     );
     MemoryBake { texels, baked }

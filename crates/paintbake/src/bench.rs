@@ -483,7 +483,7 @@ fn blender_peer(
         height: None,
         normals: None,
         views: Vec::new(),
-        weight: vec![0.0; size],
+        weight: None,
         covered: peer_covered,
         // The peer bakes onto the same atlas.
         surface: material.baked.surface.clone(),

@@ -250,7 +250,9 @@ pub fn bake_scene(
     let views = build_views(&scene, &sizes)?;
     warnings.extend(mip_warnings(&scene, &headers, resolution));
     let source = FilePaintings::new(&scene, views);
-    let settings = BakeSettings::from_scene(&scene, resolution, &options.bake);
+    let mut settings = BakeSettings::from_scene(&scene, resolution, &options.bake);
+    // The weight atlas is a diagnostic of the `--exr` folder alone.
+    settings.bake.weight_atlas = exr_folder.is_some();
     progress.stage("baking", 0);
     let baked = bake_document_from(&document, &source, &settings, &|stage| progress.step(stage))
         .map_err(|e| scene_context(&scene, e))?;
@@ -673,8 +675,10 @@ fn exr_files(dir: &Path, material: &str, baked: &Baked) -> Result<Vec<(PathBuf, 
         format!("{material}_coverage.png"),
         SideFile::Grey(&coverage),
     ));
-    let weight = grey(&baked.weight);
-    jobs.push((format!("{material}_weight.exr"), SideFile::Exr(&weight)));
+    let weight = baked.weight.as_deref().map(grey);
+    if let Some(weight) = &weight {
+        jobs.push((format!("{material}_weight.exr"), SideFile::Exr(weight)));
+    }
     jobs.into_par_iter()
         .with_max_len(1)
         .map(|(name, file)| Ok((dir.join(name), file.encode(res)?)))

@@ -386,18 +386,21 @@ impl Accumulator {
         let surface = surface_mask(&index);
         // The weight atlas is spread out of its sums only now: beside the surface points
         // and every sum it was the 8192² bake's peak.
-        let mut atlas_weight = vec![0f32; size];
         let weight = &self.weight;
-        atlas_weight
-            .par_chunks_mut(band)
-            .zip(index.par_chunks(band))
-            .for_each(|(atlas_weight, index)| {
-                for (out, &i) in atlas_weight.iter_mut().zip(index) {
-                    if i != NO_TEXEL {
-                        *out = weight[i as usize];
+        let atlas_weight = options.weight_atlas.then(|| {
+            let mut atlas_weight = vec![0f32; size];
+            atlas_weight
+                .par_chunks_mut(band)
+                .zip(index.par_chunks(band))
+                .for_each(|(atlas_weight, index)| {
+                    for (out, &i) in atlas_weight.iter_mut().zip(index) {
+                        if i != NO_TEXEL {
+                            *out = weight[i as usize];
+                        }
                     }
-                }
-            });
+                });
+            atlas_weight
+        });
         drop(std::mem::take(&mut self.weight));
         let side = resolution as usize;
         // One level after another, each filled band by band in parallel: a level's atlas

@@ -158,8 +158,9 @@ pub struct Baked {
     pub normals: Option<Vec<Vec4>>,
     /// The view-dependent paintings, in scene order.
     pub views: Vec<ViewAtlas>,
-    /// Per atlas texel: the summed painting weight Σ m_j (0 where nothing covers it).
-    pub weight: Vec<f32>,
+    /// Per atlas texel: the summed painting weight Σ m_j (0 where nothing covers it), when
+    /// [`BakeOptions::weight_atlas`] asks for it.
+    pub weight: Option<Vec<f32>>,
     /// Per atlas texel: whether a painting covers it (surface texels only).
     pub covered: Vec<bool>,
     /// Per atlas texel: whether it holds a surface texel (interior or rim), the weights of

@@ -33,6 +33,10 @@ pub struct BakeOptions {
     /// atlas's, whatever the number of paintings, and a tile's texels and sums stay in
     /// cache while every painting passes over them.
     pub tile_texels: usize,
+    /// Whether the bake keeps the atlas of summed weights Σ m_j ([`super::Baked::weight`]),
+    /// a diagnostic that only `--exr` writes (default `false`: at 8192² it is 256 MiB
+    /// held until the export is done, at the export's peak).
+    pub weight_atlas: bool,
 }
 
 impl Default for BakeOptions {
@@ -47,6 +51,7 @@ impl Default for BakeOptions {
             filter: PaintingFilter::Bilinear,
             samples_per_edge: 1,
             tile_texels: 1 << 14,
+            weight_atlas: false,
         }
     }
 }

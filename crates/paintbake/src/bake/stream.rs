@@ -576,7 +576,10 @@ mod tests {
                 images,
             })
             .collect();
-        let options = BakeOptions::default();
+        let options = BakeOptions {
+            weight_atlas: true,
+            ..Default::default()
+        };
         let one_at_a_time = bake(&geometry, &texels, &bvh, &inputs, &options, &|_| {});
         let source = InMemory::new(&inputs);
         let triangles = AtlasTriangles::default();
@@ -603,7 +606,8 @@ mod tests {
                 a.shade
             );
         }
-        assert!(bits1(&one_at_a_time.weight) == bits1(&batched.weight));
+        let (a, b) = (&one_at_a_time.weight, &batched.weight);
+        assert!(a.as_deref().map(bits1) == b.as_deref().map(bits1) && a.is_some());
         assert_eq!(one_at_a_time.covered, batched.covered);
         assert_eq!(batched.views.len(), 1);
         let (a, b) = (&one_at_a_time.views[0], &batched.views[0]);
