@@ -82,7 +82,9 @@ pub fn build(
     }
 
     // Every atlas image of every material, encoded in parallel (largest first, so that a
-    // big image does not run alone at the end).
+    // big image does not run alone at the end). Huge images take turns instead: each is
+    // encoded from an 8-bit copy of itself, and two such copies at once were the peak of
+    // an 8192² bake.
     let mut listed: Vec<(usize, String, AtlasImage)> = Vec::new();
     let mut plans = Vec::new();
     for (m, painted) in materials.iter().enumerate() {
@@ -90,11 +92,21 @@ pub fn build(
     }
     let mut order: Vec<usize> = (0..listed.len()).collect();
     order.sort_by_key(|&i| std::cmp::Reverse(listed[i].2.size()));
-    let mut encoded: Vec<(usize, Vec<u8>)> = order
-        .into_par_iter()
-        .with_max_len(1)
-        .map(|i| Ok((i, listed[i].2.encode()?)))
-        .collect::<Result<_>>()?;
+    let (huge, rest): (Vec<usize>, Vec<usize>) = order
+        .into_iter()
+        .partition(|&i| listed[i].2.copy_bytes() >= HUGE_COPY_BYTES);
+    let encode = |i: usize| -> Result<(usize, Vec<u8>)> { Ok((i, listed[i].2.encode()?)) };
+    let (huge, rest) = rayon::join(
+        || huge.into_iter().map(encode).collect::<Result<Vec<_>>>(),
+        || {
+            rest.into_par_iter()
+                .with_max_len(1)
+                .map(encode)
+                .collect::<Result<Vec<_>>>()
+        },
+    );
+    let mut encoded: Vec<(usize, Vec<u8>)> = huge?;
+    encoded.extend(rest?);
     encoded.sort_by_key(|(i, _)| *i);
 
     // Images and textures: one of each per atlas, appended in listing order.
@@ -236,7 +248,20 @@ enum AtlasImage<'a> {
     Coverage(&'a [bool], u32),
 }
 
+/// Bytes of an image's 8-bit copy from which the image is encoded one at a time: an 8192²
+/// colour atlas (192 MiB) is, a 4096² one (48 MiB) is not.
+const HUGE_COPY_BYTES: usize = 128 << 20;
+
 impl AtlasImage<'_> {
+    /// Bytes of the 8-bit copy the encoder is given.
+    fn copy_bytes(self) -> usize {
+        let texels = (self.size() as usize).pow(2);
+        match self {
+            AtlasImage::Srgb(..) | AtlasImage::Linear(..) => texels * 3,
+            AtlasImage::Grey(..) | AtlasImage::Coverage(..) => texels,
+        }
+    }
+
     fn size(self) -> u32 {
         match self {
             AtlasImage::Srgb(_, s)
