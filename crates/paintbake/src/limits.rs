@@ -417,12 +417,12 @@ mod tests {
 
     /// The figures are calibrated on docs/limits.md's measurement: the scale scene at
     /// 8192² (`scale scene DIR 100000`, five colour and three one-channel atlases, 3.2M
-    /// painting pixels, 99,880 triangles) peaked at 6,113 MiB under `/usr/bin/time`. The
-    /// estimate must stay above that, and not far above it. It is 1.58 times the peak: it
+    /// painting pixels, 99,880 triangles) peaked at 6,105 MiB under `/usr/bin/time`. The
+    /// estimate must stay above that, and not far above it. It is 1.59 times the peak: it
     /// counts every atlas texel as a surface texel (81% are here), and a view painting's
     /// sums as if it saw the whole surface, its worst case (this scene's view painting
-    /// wrote 29% of its blocks, 540 MiB of sums instead of 1,844). Before those sums were
-    /// sparse the same bake peaked at 6,950 MiB, 1.39 times under the estimate.
+    /// wrote about 22% of its blocks, 410 MiB of sums instead of 1,844). Before those sums
+    /// were sparse the same bake peaked at 6,950 MiB, 1.39 times under the estimate.
     #[test]
     fn the_estimate_lies_a_little_above_the_measured_8192_peak() {
         let scale_scene = BakeSize {
@@ -433,7 +433,7 @@ mod tests {
             painting_pixels: 3_194_880,
             triangles: 99_880,
         };
-        let measured: u64 = 6_113 << 20;
+        let measured: u64 = 6_105 << 20;
         let estimate = scale_scene.estimate();
         assert!(
             estimate > measured && estimate < measured * 160 / 100,

@@ -556,3 +556,82 @@ fn split_runs(
         .map(Some)
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bake::{PaintingInput, PaintingRole, ViewEffect};
+    use crate::painting::PaintingImages;
+    use crate::testkit::gradient_image;
+    use crate::visibility::{BvhPreset, ViewVisibility};
+
+    impl Accumulator {
+        /// Bytes of the view paintings' sums in use, and what dense buffers would take.
+        fn view_bytes(&mut self) -> (usize, usize) {
+            let sums = self.view_values.iter_mut().flatten();
+            let masks = self.view_masks.iter_mut();
+            let used = sums.map(SparseSums::heap_bytes).sum::<usize>()
+                + masks.map(SparseSums::heap_bytes).sum::<usize>();
+            let points = self.weight.len();
+            let dense = self.view_masks.len() * points * 4
+                + self.view_values.iter().flatten().count() * points * 16;
+            (used, dense)
+        }
+    }
+
+    /// A view painting that sees a side of the vase keeps sums for about what it sees:
+    /// the texels it leaves at zero take no memory, so its sums are well under the dense
+    /// buffers they replace, and not empty.
+    #[test]
+    fn a_view_painting_keeps_sums_only_where_it_painted() {
+        let geometry = crate::demo::scale_mesh(4000).world();
+        let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
+        let texels = TexelGeometry::rasterize(&geometry, 1024);
+        let view = crate::demo::side_pattern_view().view(64);
+        let images = PaintingImages::from_images(
+            vec![
+                (0.0, gradient_image(64, 0.0)),
+                (1.0, gradient_image(64, 0.5)),
+            ],
+            None,
+        );
+        let input = PaintingInput {
+            name: "side",
+            role: PaintingRole::View(ViewEffect {
+                eye: view.camera.eye,
+                at: view.camera.at,
+                cutoff: 0.9,
+                falloff: 4.0,
+            }),
+            view,
+            images: &images,
+        };
+        let options = BakeOptions::default();
+        let summaries = [PaintingSummary::of(&input)];
+        let layout = Layout::of(&summaries);
+        let mut sums = Accumulator::new(&layout, &summaries, &geometry, &texels);
+        assert_eq!(
+            sums.view_bytes().0,
+            0,
+            "nothing is held before the painting"
+        );
+        let visibility = ViewVisibility::new(&bvh, &geometry, &view, options.visibility);
+        let prepared = Prepared::with_visibility(&input, &geometry, &options, visibility);
+        sums.add(0, &prepared, &layout, &geometry, &texels, &bvh, &options);
+        let (used, dense) = sums.view_bytes();
+        let painted = sums.stats[0].texels;
+        assert!(
+            painted > 1000,
+            "the view paints the vase ({painted} texels)"
+        );
+        let fraction = used as f64 / dense as f64;
+        let painted_fraction = painted as f64 / texels.texels.len() as f64;
+        // 0.41 of the blocks hold the 0.32 of the texels painted, at 1024²: every painted
+        // texel's block is in use, and the blocks follow the painted area closely.
+        assert!(
+            fraction >= painted_fraction && fraction < 0.45,
+            "{used} of {dense} bytes ({fraction:.3}) for {painted} of {} texels",
+            texels.texels.len()
+        );
+    }
+}

@@ -1,7 +1,7 @@
 //! Running sums that exist only where a painting wrote them.
 //!
 //! A view painting (paper 4.4) colours the part of the mesh its camera sees and its mask
-//! lets through, often a tenth of the surface; its sums, a mask and a four-lane value per
+//! lets through (the demo's, about a seventh of the surface); its sums, a mask and a four-lane value per
 //! shade, were 36 bytes per surface point over the whole atlas all the same. At 8192² the
 //! scale scene's one view painting held 1.8 GiB of sums, most of them zero, and they were
 //! the bake's peak. Here the points are grouped in blocks of [`BLOCK`], and a block gets
@@ -19,9 +19,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use bytemuck::Pod;
 
-/// Points per block: 4 KiB of four-lane sums, small enough that a view painting's blocks
-/// follow the outline of what it sees (at 8192² a block is a thirty-second of a row).
-pub(super) const BLOCK: usize = 256;
+/// Points per block: 1 KiB of four-lane sums, small enough that a view painting's blocks
+/// follow the outline of what it sees. The demo's side view of the vase paints 32% of the
+/// texels of a 1024² atlas and writes 41% of the blocks of 64 points (58% of blocks of
+/// 256, 37% of blocks of 32); at 8192² a block is a 128th of a row.
+pub(super) const BLOCK: usize = 64;
 
 /// A block of points that nothing has been written to.
 const NO_BLOCK: u32 = u32::MAX;
@@ -30,7 +32,8 @@ const NO_BLOCK: u32 = u32::MAX;
 /// points: `split` texels, then the copies.
 ///
 /// The written blocks sit one after another in one store, in the order they were first
-/// written. The store is a zeroed block as large as the dense buffer would be, but only
+/// written (which varies with the threads from run to run; no value depends on it). The
+/// store is a zeroed block as large as the dense buffer would be, but only
 /// the blocks in use are ever touched, and a fresh mapping's untouched pages take no
 /// memory; packed together, the blocks in use also fill the huge pages they touch. A
 /// block per allocation instead kept its memory after the sums were dropped: glibc keeps
