@@ -526,16 +526,29 @@ mod tests {
         assert!(plan.len() > (w * h) / 2, "most of the atlas is filled");
     }
 
+    /// The demo vase's atlas rasterised at an odd and an even size: charts, gutters and
+    /// rows with no texel at all.
+    fn real_rasterisations() -> Vec<(u32, TexelGeometry)> {
+        let geometry = crate::demo::scale_mesh(2000).world();
+        [37, 64]
+            .map(|resolution| (resolution, TexelGeometry::rasterize(&geometry, resolution)))
+            .into()
+    }
+
+    /// Values per texel, a third of them with no weight (w = 0): `scale` times the texel's
+    /// number in x, a pattern in y and w.
+    fn texel_values(texels: &TexelGeometry, scale: f32) -> Vec<Vec4> {
+        (0..texels.texels.len())
+            .map(|i| Vec4::new(i as f32 * scale, (i % 5) as f32, 0.5, (i % 3) as f32))
+            .collect()
+    }
+
     /// The atlas made from the position index alone is the atlas made from the texels, to
     /// the bit, on a real rasterisation (charts, gutters, rows with no texel at all).
     #[test]
     fn an_atlas_made_from_the_index_is_the_atlas_made_from_the_texels() {
-        let geometry = crate::demo::scale_mesh(2000).world();
-        for resolution in [37, 64] {
-            let texels = TexelGeometry::rasterize(&geometry, resolution);
-            let values: Vec<Vec4> = (0..texels.texels.len())
-                .map(|i| Vec4::new(i as f32, (i % 5) as f32, 0.5, (i % 3) as f32))
-                .collect();
+        for (resolution, texels) in real_rasterisations() {
+            let values = texel_values(&texels, 1.0);
             let define = |v: Vec4| (v.w > 0.0).then(|| v / v.w);
             let fallback = Vec4::splat(0.25);
             let beside = filled_atlas_planned(
@@ -565,12 +578,8 @@ mod tests {
     /// unchanged. On a real rasterisation.
     #[test]
     fn a_three_lane_atlas_from_four_lane_values_keeps_their_bits() {
-        let geometry = crate::demo::scale_mesh(2000).world();
-        for resolution in [37, 64] {
-            let texels = TexelGeometry::rasterize(&geometry, resolution);
-            let values: Vec<Vec4> = (0..texels.texels.len())
-                .map(|i| Vec4::new(i as f32 * 0.37, (i % 5) as f32, 0.5, (i % 3) as f32))
-                .collect();
+        for (resolution, texels) in real_rasterisations() {
+            let values = texel_values(&texels, 0.37);
             let four_lanes = filled_atlas_planned(
                 &texels,
                 Vec3::splat(0.5).extend(1.0),

@@ -372,24 +372,23 @@ fn rasterize_band(
     (texels, overlaps)
 }
 
-/// The surface point of triangle `t` at barycentrics `bary` (weights of vertices 1 and 2).
-fn surface_point(geometry: &WorldGeometry, t: u32, bary: Vec2) -> Vec3 {
+/// A per-vertex attribute of triangle `t` interpolated at barycentrics `bary` (weights of
+/// vertices 1 and 2).
+fn interpolated(attribute: &[Vec3], geometry: &WorldGeometry, t: u32, bary: Vec2) -> Vec3 {
     let tri = geometry.triangles[t as usize];
     let w = [1.0 - bary.x - bary.y, bary.x, bary.y];
-    (0..3)
-        .map(|k| geometry.positions[tri[k] as usize] * w[k])
-        .sum()
+    (0..3).map(|k| attribute[tri[k] as usize] * w[k]).sum()
+}
+
+/// The surface point of triangle `t` at barycentrics `bary`.
+fn surface_point(geometry: &WorldGeometry, t: u32, bary: Vec2) -> Vec3 {
+    interpolated(&geometry.positions, geometry, t, bary)
 }
 
 /// The unit shading normal of triangle `t` at barycentrics `bary`: the vertex normals
 /// interpolated, or the face normal where they cancel out.
 fn shading_normal(geometry: &WorldGeometry, t: u32, bary: Vec2) -> Vec3 {
-    let tri = geometry.triangles[t as usize];
-    let w = [1.0 - bary.x - bary.y, bary.x, bary.y];
-    let normal: Vec3 = (0..3)
-        .map(|k| geometry.normals[tri[k] as usize] * w[k])
-        .sum();
-    normal
+    interpolated(&geometry.normals, geometry, t, bary)
         .try_normalize()
         .unwrap_or(geometry.face_normals[t as usize])
 }

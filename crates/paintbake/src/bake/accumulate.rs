@@ -277,7 +277,7 @@ impl Accumulator {
     /// normalised sums, filled over uncovered texels and dilated over the gutter. Every
     /// buffer of sums is dropped as soon as the atlases made from it exist. The colour
     /// atlases (three lanes) are made beside their four-lane sums, one at a time
-    /// ([`filled_atlas_from`]); the view masks are made in their sums' own buffers.
+    /// ([`filled_atlas_from`]); a view painting's atlases from its sparse sums.
     ///
     /// Texels given owned are dropped, all but their position index, once the atlases
     /// that need their surface points (coverage, shininess, height, normals) are made and
