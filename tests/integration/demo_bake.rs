@@ -157,10 +157,11 @@ fn the_exported_glb_is_valid_and_reads_back_as_baked() {
             .unwrap();
         let image = &images[texture.source().index()];
         assert_eq!((image.width, image.height), (res, res));
-        let expected =
-            image::load_from_memory(&encode_png_srgb(&baked_level.texels, res, res).unwrap())
-                .unwrap()
-                .to_rgb8();
+        let expected = image::load_from_memory(
+            &encode_png_srgb(&baked_level.texels.linear(), res, res).unwrap(),
+        )
+        .unwrap()
+        .to_rgb8();
         assert_eq!(
             image.pixels,
             expected.into_raw(),
@@ -212,7 +213,7 @@ fn the_report_and_exr_atlases_are_written() {
     let res = b.outcome.baked().resolution;
     let lit = &b.outcome.baked().highest().texels;
     for (i, p) in exr.pixels().enumerate().step_by(997) {
-        let expected = lit[i];
+        let expected = lit.get(i);
         assert!(
             (p[0] - expected.x).abs() < 1e-6 && (p[2] - expected.z).abs() < 1e-6,
             "EXR texel {i} differs"
@@ -346,7 +347,7 @@ fn ktx2_files_hold_every_level_of_every_atlas() {
                 .expect("each level is one zstd frame");
             let decoded = decode_uastc(&blocks, size, false).expect("the blocks are UASTC");
             let psnr = psnr_rgb(
-                &level_bytes(source, paintbake::ktx2::Encoding::Srgb),
+                &level_bytes(&source.linear(), paintbake::ktx2::Encoding::Srgb),
                 &decoded,
             );
             // `paintbake bake --ktx2` on this demo measures 58.5-62.3 dB at level 0 and

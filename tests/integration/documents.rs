@@ -277,7 +277,7 @@ fn quantised_sparse_unindexed_strip_and_fan_inputs_load_and_bake() {
         validate_gltf(&dir.join("out.glb")).assert_clean();
         // Every form is the same quad in the same UVs: the lit atlas agrees with the float
         // reference within 8-bit quantisation of the inputs.
-        let lit = baked.highest().texels.clone();
+        let lit = baked.highest().texels.linear().into_owned();
         match &reference {
             None => reference = Some(lit),
             Some(r) => {

@@ -215,11 +215,11 @@ fn the_hand_painted_level_is_the_artists_after_transcoding() {
         .unwrap();
         let decoded = decoded_levels(&file, res, true);
         assert_eq!(
-            level_bytes(&level.texels, Encoding::Srgb).len(),
+            level_bytes(&level.texels.linear(), Encoding::Srgb).len(),
             decoded[0].len()
         );
-        let painted = level_bytes(&level.mips[FAR_LEVEL - 1], Encoding::Srgb);
-        let automatic = paintbake::mips::coverage_chain(&level.texels, &coverage, res);
+        let painted = level_bytes(&level.mips[FAR_LEVEL - 1].linear(), Encoding::Srgb);
+        let automatic = paintbake::mips::coverage_chain(&level.texels.linear(), &coverage, res);
         let automatic = level_bytes(&automatic[FAR_LEVEL].texels, Encoding::Srgb);
         let to_painted = mean_abs(&painted, &decoded[FAR_LEVEL]);
         let to_automatic = mean_abs(&automatic, &decoded[FAR_LEVEL]);
@@ -236,7 +236,7 @@ fn the_hand_painted_level_is_the_artists_after_transcoding() {
         );
         // Every level is its source within the codec's error, not only the painted one.
         for (l, decoded) in decoded.iter().enumerate().skip(1) {
-            let source = level_bytes(&level.mips[l - 1], Encoding::Srgb);
+            let source = level_bytes(&level.mips[l - 1].linear(), Encoding::Srgb);
             let psnr = psnr_rgb(&source, decoded);
             assert!(
                 psnr >= 30.0,

@@ -156,7 +156,7 @@ impl MemoryBake {
 
     fn lit(&self, x: u32, y: u32) -> Vec3 {
         let level = self.baked.highest();
-        level.texels[(y * self.baked.resolution + x) as usize]
+        level.texels.get((y * self.baked.resolution + x) as usize)
     }
 
     fn covered(&self, x: u32, y: u32) -> bool {
@@ -355,7 +355,7 @@ fn bake_and_measure(scene: &Path) -> Measured {
             covered += outcome.baked().covered[at] as usize;
         }
         if t.interior && outcome.baked().covered[at] {
-            let got = outcome.baked().highest().texels[at];
+            let got = outcome.baked().highest().texels.get(at);
             max_error = max_error.max(max_channel(got - truth_at(t.position, 1.0)));
         }
     }
@@ -1138,7 +1138,7 @@ fn huge_images_are_refused_or_baked() {
     );
     assert!(outcome.report.bake.paintings[0].texels > 0);
     let lit = outcome.baked().highest();
-    assert!(lit.texels.iter().all(|v| v.is_finite()));
+    assert!(lit.texels.linear().iter().all(|v| v.is_finite()));
 }
 
 #[test]
@@ -1167,7 +1167,7 @@ fn tiny_images_bake_and_cover_nothing_they_cannot_see() {
             .any(|w| w.contains("not covered"))
     );
     let lit = outcome.baked().highest();
-    assert!(lit.texels.iter().all(|v| v.is_finite()));
+    assert!(lit.texels.linear().iter().all(|v| v.is_finite()));
 }
 
 #[test]
@@ -1252,9 +1252,9 @@ fn absurdly_large_finite_pixels_do_not_overflow_the_bake() {
     write_exr(&exr, hdr, hdr);
     let outcome = bake_default(&scene, &scene.with_file_name("hdr.glb")).expect("an HDR EXR bakes");
     let lit = outcome.baked().highest();
-    let brightest = lit.texels.iter().map(|v| v.x).fold(0f32, f32::max);
+    let brightest = lit.texels.linear().iter().map(|v| v.x).fold(0f32, f32::max);
     println!("HDR values: brightest baked red {brightest}");
-    assert!(lit.texels.iter().all(|v| v.is_finite()));
+    assert!(lit.texels.linear().iter().all(|v| v.is_finite()));
     assert!((brightest - 40.0).abs() < 1e-3);
 }
 

@@ -217,7 +217,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 max_memory,
                 force,
                 refuse_empty: true,
-                ..Default::default()
+                // Finished colour atlases are held as their PNGs' bytes, unless an output
+                // asked for needs their floats (the pipeline checks).
+                bake: paintbake::bake::BakeOptions {
+                    compact_colour: true,
+                    ..Default::default()
+                },
             };
             bake_and_print(&scene, &output, &options)?;
             Ok(ExitCode::SUCCESS)

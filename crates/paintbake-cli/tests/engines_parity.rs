@@ -210,10 +210,10 @@ fn three_reads_every_level_and_the_hand_painted_one_is_the_artists() {
             .sum();
         sum / (a.len() / 4 * 3) as f64
     };
-    let level0 = level_bytes(&lit.texels, Encoding::Srgb);
-    let painted = level_bytes(&lit.mips[FAR_LEVEL - 1], Encoding::Srgb);
+    let level0 = level_bytes(&lit.texels.linear(), Encoding::Srgb);
+    let painted = level_bytes(&lit.mips[FAR_LEVEL - 1].linear(), Encoding::Srgb);
     let coverage: Vec<f32> = baked.covered.iter().map(|&c| c as u8 as f32).collect();
-    let automatic = paintbake::mips::coverage_chain(&lit.texels, &coverage, res);
+    let automatic = paintbake::mips::coverage_chain(&lit.texels.linear(), &coverage, res);
     let automatic = level_bytes(&automatic[FAR_LEVEL].texels, Encoding::Srgb);
     let far = decoded(FAR_LEVEL);
     let (to_level0, to_painted, to_automatic) = (

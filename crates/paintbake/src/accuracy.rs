@@ -134,7 +134,7 @@ fn level_accuracy(
             let mut errors: Vec<(f64, f64)> = texels
                 .par_iter()
                 .map(|t| {
-                    let got = level.texels[(t.y * res + t.x) as usize];
+                    let got = level.texels.get((t.y * res + t.x) as usize);
                     let d = got - truth(t.position, level.shade);
                     (
                         d.length_squared() as f64 / 3.0,

@@ -472,7 +472,9 @@ fn blender_peer(
         }
         peer_levels.push(crate::bake::ShadeAtlas {
             shade,
-            texels: texels.iter().map(|t| t.truncate()).collect(),
+            texels: crate::bake::ColourTexels::Linear(
+                texels.iter().map(|t| t.truncate()).collect(),
+            ),
             mips: Vec::new(),
         });
     }

@@ -148,6 +148,12 @@ pub(crate) fn linear_to_srgb8_search(c: f32) -> u8 {
     srgb8_encoding().thresholds[..255].partition_point(|&t| t <= c) as u8
 }
 
+/// The linear value of an 8-bit sRGB code ([`srgb_to_linear`] of `code / 255`).
+#[inline]
+pub fn srgb8_to_linear(code: u8) -> f32 {
+    srgb8_table()[code as usize]
+}
+
 /// A table for decoding 8-bit sRGB, so decoding does not call `powf` per pixel.
 fn srgb8_table() -> &'static [f32; 256] {
     static TABLE: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();

@@ -417,12 +417,14 @@ mod tests {
 
     /// The figures are calibrated on docs/limits.md's measurement: the scale scene at
     /// 8192² (`scale scene DIR 100000`, five colour and three one-channel atlases, 3.2M
-    /// painting pixels, 99,880 triangles) peaked at 6,105 MiB under `/usr/bin/time`. The
-    /// estimate must stay above that, and not far above it. It is 1.59 times the peak: it
-    /// counts every atlas texel as a surface texel (81% are here), and a view painting's
-    /// sums as if it saw the whole surface, its worst case (this scene's view painting
-    /// wrote about 22% of its blocks, 410 MiB of sums instead of 1,844). Before those sums
-    /// were sparse the same bake peaked at 6,950 MiB, 1.39 times under the estimate.
+    /// painting pixels, 99,880 triangles) peaked at 5,582 MiB under `/usr/bin/time`,
+    /// baked as the command line bakes it (compact colour atlases). The estimate must stay
+    /// above that, and not far above it. It is 1.74 times the peak: it counts every atlas
+    /// texel as a surface texel (81% are here), and a view painting's sums as if it saw
+    /// the whole surface, its worst case (this scene's view painting wrote about 22% of
+    /// its blocks, 410 MiB of sums instead of 1,844). With `--exr`, `--ktx2` or `--mtoon`
+    /// the colour atlases stay floats, and the same bake peaks at 6,105 MiB, 1.59 times
+    /// under the estimate.
     #[test]
     fn the_estimate_lies_a_little_above_the_measured_8192_peak() {
         let scale_scene = BakeSize {
@@ -433,10 +435,10 @@ mod tests {
             painting_pixels: 3_194_880,
             triangles: 99_880,
         };
-        let measured: u64 = 6_105 << 20;
+        let measured: u64 = 5_582 << 20;
         let estimate = scale_scene.estimate();
         assert!(
-            estimate > measured && estimate < measured * 160 / 100,
+            estimate > measured && estimate < measured * 176 / 100,
             "{} against {}",
             human_bytes(estimate),
             human_bytes(measured)

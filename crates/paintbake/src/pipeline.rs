@@ -251,8 +251,13 @@ pub fn bake_scene(
     warnings.extend(mip_warnings(&scene, &headers, resolution));
     let source = FilePaintings::new(&scene, views);
     let mut settings = BakeSettings::from_scene(&scene, resolution, &options.bake);
-    // The weight atlas is a diagnostic of the `--exr` folder alone.
+    // The weight atlas is a diagnostic of the `--exr` folder alone, and compact colour
+    // atlases serve PNGs alone: EXR, KTX2's mip chains and MToon's fit read floats.
     settings.bake.weight_atlas = exr_folder.is_some();
+    settings.bake.compact_colour &= exr_folder.is_none()
+        && ktx2_folder.is_none()
+        && options.ktx2 == export::basisu::Ktx2Mode::Off
+        && !options.mtoon;
     progress.stage("baking", 0);
     let baked = bake_document_from(&document, &source, &settings, &|stage| progress.step(stage))
         .map_err(|e| scene_context(&scene, e))?;
@@ -691,8 +696,8 @@ fn exr_files(dir: &Path, material: &str, baked: &Baked) -> Result<Vec<(PathBuf, 
 enum SideFile<'a> {
     Exr(&'a [glam::Vec4]),
     /// A colour atlas, written with its alpha of 1.
-    ExrColour(&'a [glam::Vec3]),
-    Srgb(&'a [glam::Vec3]),
+    ExrColour(&'a crate::bake::ColourTexels),
+    Srgb(&'a crate::bake::ColourTexels),
     Linear(&'a [glam::Vec4]),
     Grey(&'a [f32]),
 }
@@ -702,8 +707,10 @@ impl SideFile<'_> {
         let fast = export::PngCompression::Fast;
         match self {
             SideFile::Exr(texels) => export::encode_exr(texels, res, res),
-            SideFile::ExrColour(texels) => export::encode_exr(texels, res, res),
-            SideFile::Srgb(texels) => export::encode_png_srgb_with(texels, res, res, fast),
+            SideFile::ExrColour(texels) => export::encode_exr(&texels.linear(), res, res),
+            SideFile::Srgb(texels) => {
+                export::encode_png_rgb8_with(&texels.srgb8(res as usize), res, res, fast)
+            }
             SideFile::Linear(texels) => export::encode_png_linear(texels, res, res),
             SideFile::Grey(values) => export::encode_png_grey_with(values, res, res, fast),
         }

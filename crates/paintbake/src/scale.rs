@@ -168,8 +168,13 @@ pub fn run(
             scene = repeat_paintings(&scene, paintings)?;
         }
         let output = work_dir.join(format!("scale_{triangles}_{resolution}_{paintings}.glb"));
+        // Measured as the command line bakes: colour atlases compact once finished.
         let job = JobOptions {
             resolution: Some(resolution),
+            bake: crate::bake::BakeOptions {
+                compact_colour: true,
+                ..Default::default()
+            },
             ..Default::default()
         };
         peak_memory(true);

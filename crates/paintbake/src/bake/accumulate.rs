@@ -7,12 +7,13 @@ use std::time::Instant;
 use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 
-use super::output::{scalar_atlas, view_atlas};
+use super::chains::finished_colour;
+use super::output::{ViewFinish, scalar_atlas, view_atlas};
 use super::prepared::{Prepared, TexelFrames};
 use super::sparse::{SparseRun, SparseSums};
 use super::stream::PaintingSummary;
 use super::tiles::{LevelRule, TileContext, base_tile, view_tile};
-use super::{BakeOptions, BakeStats, Baked, PaintingStats, ShadeAtlas};
+use super::{BakeOptions, BakeStats, Baked, PaintingStats};
 use crate::atlas::dilate::{BAND_ROWS, PlanCache, filled_atlas_from};
 use crate::atlas::texels::{NO_TEXEL, surface_mask};
 use crate::atlas::{Texel, TexelGeometry};
@@ -289,6 +290,7 @@ impl Accumulator {
         paintings: &[PaintingSummary],
         geometry: &WorldGeometry,
         texels: Cow<'_, TexelGeometry>,
+        first_hand_painted: Option<u32>,
         options: &BakeOptions,
     ) -> Baked {
         let texel_count = texels.texels.len();
@@ -406,7 +408,9 @@ impl Accumulator {
         // One level after another, each filled band by band in parallel: a level's atlas
         // exists beside its sums until it is made (0.75 GiB and 0.8 GiB at 8192²), so
         // levels made two at a time were the 8192² bake's peak. They share one dilation
-        // plan, which the first makes while the others would have waited for it anyway.
+        // plan, which the first makes while the others would have waited for it anyway;
+        // their automatic mip levels share another (one coverage weighs them all).
+        let mip_plans = PlanCache::default();
         let levels = layout
             .levels
             .iter()
@@ -422,13 +426,18 @@ impl Accumulator {
                     &plans,
                 );
                 drop(sums);
-                ShadeAtlas {
+                finished_colour(
                     shade,
-                    texels: atlas,
-                    mips: Vec::new(),
-                }
+                    atlas,
+                    &covered,
+                    resolution,
+                    first_hand_painted,
+                    options.compact_colour,
+                    &mip_plans,
+                )
             })
             .collect();
+        drop(mip_plans);
 
         // Each view painting's sums are dropped as soon as its atlases are made.
         let view_sums: Vec<(SparseSums<f32>, Vec<SparseSums<Vec4>>)> =
@@ -445,7 +454,14 @@ impl Accumulator {
             .collect();
         let views = jobs
             .into_par_iter()
-            .map(|(p, (masks, values))| view_atlas(p, &index, side, masks, values, &plans))
+            .map(|(p, (masks, values))| {
+                let finish = ViewFinish {
+                    surface: &surface,
+                    first_hand_painted,
+                    compact: options.compact_colour,
+                };
+                view_atlas(p, &index, side, masks, values, &finish, &plans)
+            })
             .collect();
 
         let surface_texels = covered_count + uncovered;

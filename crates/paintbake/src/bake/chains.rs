@@ -15,55 +15,54 @@
 //! [`PaintingImages::next_level`]: crate::painting::PaintingImages::next_level
 //! [`PaintingImages::at_level`]: crate::painting::PaintingImages::at_level
 
-use rayon::prelude::*;
+use glam::Vec3;
 
-use super::Baked;
+use super::{ColourTexels, ShadeAtlas};
 use crate::atlas::dilate::{FillValue, PlanCache};
 use crate::mips::MipWeight;
 
-/// The automatic coverage-weighted levels above the first hand-painted one. The shade
-/// levels share their weights and so their dilation plans; a view painting's mask and
-/// levels are reduced alongside.
-pub(super) fn automatic_levels(baked: &mut Baked, first: u32) {
-    let res = baked.resolution;
-    let plans = PlanCache::default();
-    fn automatic<T: FillValue, W: MipWeight>(
-        level0: &[T],
-        weight: &[W],
-        res: u32,
-        first: u32,
-        plans: &PlanCache,
-    ) -> Vec<Vec<T>> {
-        crate::mips::coverage_levels_below_planned(level0, weight, res, first, plans)
+/// The automatic coverage-weighted levels 1..`first` of `level0` (none without
+/// hand-painted levels), weighted by `weight`: the levels above the first hand-painted
+/// one.
+pub(super) fn automatic_levels<T: FillValue, W: MipWeight>(
+    level0: &[T],
+    weight: &[W],
+    res: u32,
+    first: Option<u32>,
+    plans: &PlanCache,
+) -> Vec<Vec<T>> {
+    let Some(first) = first else {
+        return Vec::new();
+    };
+    crate::mips::coverage_levels_below_planned(level0, weight, res, first, plans)
+        .into_iter()
+        .take(first.saturating_sub(1) as usize)
+        .map(|l| l.texels)
+        .collect()
+}
+
+/// A finished colour atlas at shade `shade`: its automatic levels above the first
+/// hand-painted level `first` are made from the floats of `level0`, then all of them are
+/// held as `compact` asks ([`ColourTexels::finished`]). Made atlas by atlas as each is
+/// filled, so a compact bake never holds more than one atlas as floats.
+pub(super) fn finished_colour<W: MipWeight>(
+    shade: f32,
+    level0: Vec<Vec3>,
+    weight: &[W],
+    res: u32,
+    first: Option<u32>,
+    compact: bool,
+    plans: &PlanCache,
+) -> ShadeAtlas {
+    let mips = automatic_levels(&level0, weight, res, first, plans);
+    let side = |level: usize| crate::mips::level_size(res, level as u32) as usize;
+    ShadeAtlas {
+        shade,
+        texels: ColourTexels::finished(level0, side(0), compact),
+        mips: mips
             .into_iter()
-            .take(first.saturating_sub(1) as usize)
-            .map(|l| l.texels)
-            .collect()
+            .enumerate()
+            .map(|(i, texels)| ColourTexels::finished(texels, side(i + 1), compact))
+            .collect(),
     }
-    // The coverage and surface flags weigh the texels as they are, without float copies.
-    let (coverage, surface) = (&baked.covered, &baked.surface);
-    let (levels, views) = (&mut baked.levels, &mut baked.views);
-    rayon::join(
-        || {
-            levels.par_iter_mut().for_each(|level| {
-                level.mips = automatic(&level.texels, coverage, res, first, &plans)
-            })
-        },
-        || {
-            views.par_iter_mut().for_each(|view| {
-                // Each view's levels share its mask as weights.
-                let view_plans = PlanCache::default();
-                let (mask, levels) = (&view.mask, &mut view.levels);
-                let (mask_mips, ()) = rayon::join(
-                    || automatic(mask, surface, res, first, &PlanCache::default()),
-                    || {
-                        levels.par_iter_mut().for_each(|level| {
-                            level.mips = automatic(&level.texels, mask, res, first, &view_plans)
-                        })
-                    },
-                );
-                view.mask_mips = mask_mips;
-            })
-        },
-    );
 }

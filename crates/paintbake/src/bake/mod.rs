@@ -22,12 +22,14 @@
 //! tuned), `prepared` (a painting ready for resampling), `tiles` (one painting over a
 //! run of texels), `accumulate` (the running sums of one atlas and how they become
 //! atlases), `output` (sums to atlases), [`stream`] (the painting-major driver),
-//! [`chains`] (hand-painted mip levels).
+//! [`chains`] (hand-painted mip levels), `colour` (how a finished colour atlas is held:
+//! [`ColourTexels`]).
 //!
 //! The bake core does no file IO: it takes decoded images and returns atlases.
 
 mod accumulate;
 pub mod chains;
+mod colour;
 pub mod options;
 mod output;
 mod prepared;
@@ -38,6 +40,7 @@ mod tiles;
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
+pub use colour::ColourTexels;
 pub use options::BakeOptions;
 pub use stream::{
     InMemory, PREPARED_BYTES, PaintingSource, PaintingSummary, StreamTimes, VisibilityCache,
@@ -101,14 +104,14 @@ pub struct ViewAtlas {
 #[derive(Clone, Debug)]
 pub struct ShadeAtlas {
     pub shade: f32,
-    /// Linear RGB, row-major, `resolution²` texels, gutters filled. Its alpha is 1
-    /// everywhere, so it is not stored: 12 bytes a texel instead of 16 (at 8192² the five
-    /// colour atlases of the scale scene and their levels were 6.7 GiB as four lanes).
-    /// [`crate::imaging::Rgba`] gives it back wherever four channels are written.
-    pub texels: Vec<Vec3>,
+    /// RGB, row-major, `resolution²` texels, gutters filled: linear floats, or their
+    /// 8-bit sRGB bytes when [`BakeOptions::compact_colour`] asks for them. Its alpha is
+    /// 1 everywhere, so it is not stored (at 8192² the five colour atlases of the scale
+    /// scene and their levels were 6.7 GiB as four float lanes).
+    pub texels: ColourTexels,
     /// Levels 1.. of a custom mip chain when hand-painted levels shape it (see
     /// [`chains`]); empty when the automatic chain is all there is.
-    pub mips: Vec<Vec<Vec3>>,
+    pub mips: Vec<ColourTexels>,
 }
 
 /// Per-painting figures for the report.

@@ -37,6 +37,12 @@ pub struct BakeOptions {
     /// a diagnostic that only `--exr` writes (default `false`: at 8192² it is 256 MiB
     /// held until the export is done, at the export's peak).
     pub weight_atlas: bool,
+    /// Whether finished colour atlases are held as the 8-bit sRGB bytes their PNGs are
+    /// encoded from instead of linear floats ([`super::ColourTexels`]; default `false`).
+    /// A quarter of the memory: at 8192² the scale scene's colour atlases are 1.25 GiB
+    /// instead of 5.0 GiB at the export. The command line's `bake` sets it unless an
+    /// output needs floats (`--exr`, `--ktx2`, `--mtoon`).
+    pub compact_colour: bool,
 }
 
 impl Default for BakeOptions {
@@ -52,6 +58,7 @@ impl Default for BakeOptions {
             samples_per_edge: 1,
             tile_texels: 1 << 14,
             weight_atlas: false,
+            compact_colour: false,
         }
     }
 }

@@ -2,11 +2,24 @@
 
 use glam::{Vec3, Vec4};
 
+use super::chains::{automatic_levels, finished_colour};
 use super::sparse::SparseSums;
 use super::stream::PaintingSummary;
-use super::{PaintingRole, ShadeAtlas, ViewAtlas, ViewEffect};
+use super::{PaintingRole, ViewAtlas, ViewEffect};
 use crate::atlas::TexelGeometry;
 use crate::atlas::dilate::{PlanCache, filled_atlas_planned, filled_atlas_with};
+
+/// What a view painting's finished atlases are made with besides its sums.
+pub(super) struct ViewFinish<'a> {
+    /// Per atlas texel: whether it holds a surface texel, the weights of the mask's
+    /// automatic mip levels.
+    pub surface: &'a [bool],
+    /// The first hand-painted mip level of any painting, above which atlases get
+    /// automatic levels ([`super::chains`]).
+    pub first_hand_painted: Option<u32>,
+    /// [`super::BakeOptions::compact_colour`].
+    pub compact: bool,
+}
 
 /// The normalised atlas of scalar sums, filled outwards from covered texels; `fallback`
 /// where nothing covers the atlas at all.
@@ -37,6 +50,7 @@ pub(super) fn view_atlas(
     resolution: usize,
     mask_sums: SparseSums<f32>,
     values: Vec<SparseSums<Vec4>>,
+    finish: &ViewFinish,
     plans: &PlanCache,
 ) -> ViewAtlas {
     // The mask and the levels have different coverage patterns, so one's dilation plan
@@ -61,11 +75,39 @@ pub(super) fn view_atlas(
                     let texels =
                         filled_atlas_with(index, resolution, Vec3::splat(0.5), colour, plans);
                     drop(values);
-                    ShadeAtlas {
-                        shade: *shade,
+                    (*shade, texels)
+                })
+                .collect::<Vec<_>>()
+        },
+    );
+    // The levels' automatic mip levels are weighted by the mask, so they are made once
+    // it is, and each level is held as asked as soon as they are.
+    let res = resolution as u32;
+    let (mask_mips, levels) = rayon::join(
+        || {
+            let plans = PlanCache::default();
+            automatic_levels(
+                &mask,
+                finish.surface,
+                res,
+                finish.first_hand_painted,
+                &plans,
+            )
+        },
+        || {
+            let view_plans = PlanCache::default();
+            levels
+                .into_iter()
+                .map(|(shade, texels)| {
+                    finished_colour(
+                        shade,
                         texels,
-                        mips: Vec::new(),
-                    }
+                        &mask,
+                        res,
+                        finish.first_hand_painted,
+                        finish.compact,
+                        &view_plans,
+                    )
                 })
                 .collect()
         },
@@ -86,6 +128,6 @@ pub(super) fn view_atlas(
         effect,
         mask,
         levels,
-        mask_mips: Vec::new(),
+        mask_mips,
     }
 }

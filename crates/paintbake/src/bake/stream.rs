@@ -19,7 +19,6 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::accumulate::{Accumulator, Layout};
-use super::chains::automatic_levels;
 use super::prepared::Prepared;
 use super::{BakeOptions, Baked, PaintingInput, PaintingRole};
 use crate::atlas::TexelGeometry;
@@ -389,18 +388,26 @@ pub fn bake_atlases(
         .into_iter()
         .zip(atlases)
         .map(|(acc, (_, texels))| {
-            acc.finish(&layout, paintings, geometry, Cow::Owned(texels), options)
+            acc.finish(
+                &layout,
+                paintings,
+                geometry,
+                Cow::Owned(texels),
+                first,
+                options,
+            )
         })
         .collect();
-    if let Some(first) = first {
+    if first.is_some() {
         for (baked, levels) in baked.iter_mut().zip(levels) {
-            automatic_levels(baked, first);
             for level in levels {
+                // A baked level is a chain's level itself: it has no automatic levels.
                 let at_level = level.sums.finish(
                     &level_layout,
                     &level_paintings,
                     geometry,
                     Cow::Owned(level.texels),
+                    None,
                     options,
                 );
                 debug_assert_eq!(
@@ -516,6 +523,7 @@ pub(super) fn bake_level0(
                 paintings,
                 geometry,
                 Cow::Borrowed(*texels),
+                None,
                 options,
             )
         })
@@ -525,75 +533,113 @@ pub(super) fn bake_level0(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bake::{ViewEffect, bake};
+    use crate::bake::{ColourTexels, ShadeAtlas, ViewEffect, bake};
     use crate::testkit::gradient_image;
     use crate::visibility::BvhPreset;
     use glam::Vec3;
+
+    /// The demo vase with its own lathe UVs at a few thousand triangles, its 128² texels
+    /// and its BVH, with gradient paintings from the demo's views (the last a view
+    /// painting): two shades each, and a hand-painted level 2 when `hand_painted`.
+    struct Painted {
+        geometry: WorldGeometry,
+        bvh: SceneBvh,
+        texels: TexelGeometry,
+        views: Vec<(View, bool)>,
+        images: Vec<PaintingImages>,
+        names: Vec<String>,
+    }
+
+    impl Painted {
+        fn new(hand_painted: bool) -> Self {
+            let geometry = crate::demo::scale_mesh(4000).world();
+            let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
+            let texels = TexelGeometry::rasterize(&geometry, 128);
+            let mut views: Vec<(View, bool)> = crate::demo::demo_views()
+                .iter()
+                .map(|v| (v.view(64), false))
+                .collect();
+            views.push((crate::demo::side_pattern_view().view(64), true));
+            let images: Vec<PaintingImages> = (0..views.len())
+                .map(|i| {
+                    let shades = vec![
+                        (0.0, gradient_image(64, i as f32)),
+                        (1.0, gradient_image(64, i as f32 + 0.5)),
+                    ];
+                    let mut images = PaintingImages::from_images(shades, None);
+                    if hand_painted {
+                        images.mips = vec![(2, 1.0, gradient_image(16, i as f32 + 0.25))];
+                    }
+                    images
+                })
+                .collect();
+            let names = (0..views.len()).map(|i| format!("view_{i}")).collect();
+            Painted {
+                geometry,
+                bvh,
+                texels,
+                views,
+                images,
+                names,
+            }
+        }
+
+        fn inputs(&self) -> Vec<PaintingInput<'_>> {
+            self.views
+                .iter()
+                .zip(&self.images)
+                .zip(&self.names)
+                .map(|((&(view, is_view), images), name)| PaintingInput {
+                    name,
+                    role: if is_view {
+                        PaintingRole::View(ViewEffect {
+                            eye: view.camera.eye,
+                            at: view.camera.at,
+                            cutoff: 0.9,
+                            falloff: 4.0,
+                        })
+                    } else {
+                        PaintingRole::Base
+                    },
+                    view,
+                    images,
+                })
+                .collect()
+        }
+
+        /// The streamed bake of every painting into the one atlas.
+        fn bake_atlases(&self, options: &BakeOptions) -> Baked {
+            let inputs = self.inputs();
+            let source = InMemory::new(&inputs);
+            let triangles = AtlasTriangles::default();
+            let (mut baked, _) = bake_atlases(
+                &self.geometry,
+                &self.bvh,
+                &source,
+                options,
+                vec![(&triangles, self.texels.clone())],
+                None,
+            )
+            .expect("paintings in memory load");
+            baked.pop().expect("one atlas")
+        }
+    }
 
     /// The streamed bake adds a loaded batch run by run ([`Accumulator::add_batch`]); the
     /// one-at-a-time bake adds each painting over the whole atlas before the next. Both
     /// must give the same atlases to the bit, base coat and view painting alike.
     #[test]
     fn a_batch_adds_exactly_what_its_paintings_add_one_at_a_time() {
-        // The demo vase with its own lathe UVs, at a few thousand triangles.
-        let geometry = crate::demo::scale_mesh(4000).world();
-        let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
-        let texels = TexelGeometry::rasterize(&geometry, 128);
-        let mut views: Vec<(View, bool)> = crate::demo::demo_views()
-            .iter()
-            .map(|v| (v.view(64), false))
-            .collect();
-        views.push((crate::demo::side_pattern_view().view(64), true));
-        let images: Vec<PaintingImages> = views
-            .iter()
-            .enumerate()
-            .map(|(i, _)| {
-                let shades = vec![
-                    (0.0, gradient_image(64, i as f32)),
-                    (1.0, gradient_image(64, i as f32 + 0.5)),
-                ];
-                PaintingImages::from_images(shades, None)
-            })
-            .collect();
-        let names: Vec<String> = (0..views.len()).map(|i| format!("view_{i}")).collect();
-        let inputs: Vec<PaintingInput> = views
-            .iter()
-            .zip(&images)
-            .zip(&names)
-            .map(|((&(view, is_view), images), name)| PaintingInput {
-                name,
-                role: if is_view {
-                    PaintingRole::View(ViewEffect {
-                        eye: view.camera.eye,
-                        at: view.camera.at,
-                        cutoff: 0.9,
-                        falloff: 4.0,
-                    })
-                } else {
-                    PaintingRole::Base
-                },
-                view,
-                images,
-            })
-            .collect();
+        let painted = Painted::new(false);
+        let (geometry, bvh, texels) = (&painted.geometry, &painted.bvh, &painted.texels);
+        let inputs = painted.inputs();
         let options = BakeOptions {
             weight_atlas: true,
             ..Default::default()
         };
-        let one_at_a_time = bake(&geometry, &texels, &bvh, &inputs, &options, &|_| {});
-        let source = InMemory::new(&inputs);
-        let triangles = AtlasTriangles::default();
+        let one_at_a_time = bake(geometry, texels, bvh, &inputs, &options, &|_| {});
         assert!(batch_size() >= 2 && prepare_groups(&inputs[..2]).len() == 1);
-        let (mut batched, _) = bake_atlases(
-            &geometry,
-            &bvh,
-            &source,
-            &options,
-            vec![(&triangles, texels.clone())],
-            None,
-        )
-        .expect("paintings in memory load");
-        let batched = batched.pop().expect("one atlas");
+        let batched = painted.bake_atlases(&options);
         let bits = |v: &[Vec3]| -> Vec<[u32; 3]> {
             v.iter().map(|t| t.to_array().map(f32::to_bits)).collect()
         };
@@ -601,7 +647,7 @@ mod tests {
         assert_eq!(batched.levels.len(), 2);
         for (a, b) in one_at_a_time.levels.iter().zip(&batched.levels) {
             assert!(
-                bits(&a.texels) == bits(&b.texels),
+                bits(&a.texels.linear()) == bits(&b.texels.linear()),
                 "shade {} differs",
                 a.shade
             );
@@ -613,10 +659,54 @@ mod tests {
         let (a, b) = (&one_at_a_time.views[0], &batched.views[0]);
         assert!(bits1(&a.mask) == bits1(&b.mask), "the view mask differs");
         for (a, b) in a.levels.iter().zip(&b.levels) {
-            assert!(bits(&a.texels) == bits(&b.texels), "view shade {}", a.shade);
+            assert!(
+                bits(&a.texels.linear()) == bits(&b.texels.linear()),
+                "view shade {}",
+                a.shade
+            );
         }
         // The paintings did paint: the comparison is not of two empty atlases.
         assert!(batched.covered.iter().filter(|&&c| c).count() > 5000);
         assert!(b.mask.iter().any(|&m| m > 0.0));
+    }
+
+    /// A compact bake holds, atlas by atlas and level by level, the bytes
+    /// [`ColourTexels::compact`] makes of what the linear bake holds: making each atlas's
+    /// automatic levels as soon as it is filled, and compacting it then, changes no value,
+    /// base coat and view painting alike.
+    #[test]
+    fn a_compact_bake_holds_the_bytes_of_the_linear_one() {
+        let painted = Painted::new(true);
+        let linear = painted.bake_atlases(&BakeOptions::default());
+        let compact = painted.bake_atlases(&BakeOptions {
+            compact_colour: true,
+            ..Default::default()
+        });
+        let res = linear.resolution;
+        let same = |a: &ShadeAtlas, b: &ShadeAtlas| {
+            assert_eq!(a.mips.len(), b.mips.len(), "shade {}", a.shade);
+            // Level 1 is automatic, levels 2.. are baked from the hand-painted level.
+            assert_eq!(a.mips.len() as u32, crate::mips::level_count(res) - 1);
+            let levels = std::iter::once(&a.texels).chain(&a.mips);
+            let compacted = std::iter::once(&b.texels).chain(&b.mips);
+            for (level, (a, b)) in levels.zip(compacted).enumerate() {
+                let side = crate::mips::level_size(res, level as u32) as usize;
+                assert!(matches!(a, ColourTexels::Linear(_)));
+                assert!(matches!(b, ColourTexels::Srgb8(_)));
+                let expected = ColourTexels::compact(&a.linear(), side);
+                assert!(*b == expected, "level {level} differs");
+            }
+        };
+        assert_eq!(linear.levels.len(), 2);
+        for (a, b) in linear.levels.iter().zip(&compact.levels) {
+            same(a, b);
+        }
+        let (a, b) = (&linear.views[0], &compact.views[0]);
+        assert_eq!(a.mask, b.mask);
+        assert_eq!(a.mask_mips, b.mask_mips);
+        assert_eq!(a.mask_mips.len(), a.levels[0].mips.len());
+        for (a, b) in a.levels.iter().zip(&b.levels) {
+            same(a, b);
+        }
     }
 }

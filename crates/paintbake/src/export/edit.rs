@@ -18,14 +18,14 @@
 //!   atlas split vertices, every attribute, morph target and the indices re-written
 //!   through the split (the old accessors stay in the document, unreferenced).
 
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Vec2, Vec4};
 use gltf_json::accessor::{ComponentType, Type};
 use rayon::prelude::*;
 use serde_json::{Map, Value, json};
 
 use super::{ExportSettings, lights};
 use crate::atlas::{AtlasSource, MaterialAtlas, Wrap};
-use crate::bake::Baked;
+use crate::bake::{Baked, ColourTexels};
 use crate::document::Document;
 use crate::document::accessor::{Elements, component_size, element_size};
 use crate::error::{Error, Result};
@@ -238,8 +238,8 @@ struct MaterialPlan {
 /// nothing and they can be encoded in parallel.
 #[derive(Clone, Copy)]
 enum AtlasImage<'a> {
-    /// Linear colour, written sRGB.
-    Srgb(&'a [Vec3], u32),
+    /// Colour, written sRGB.
+    Srgb(&'a ColourTexels, u32),
     /// Linear data in [0,1] (normal maps), written without the sRGB curve.
     Linear(&'a [Vec4], u32),
     /// One linear channel.
@@ -257,6 +257,8 @@ impl AtlasImage<'_> {
     fn copy_bytes(self) -> usize {
         let texels = (self.size() as usize).pow(2);
         match self {
+            // Compact colour is its own 8-bit copy.
+            AtlasImage::Srgb(ColourTexels::Srgb8(_), _) => 0,
             AtlasImage::Srgb(..) | AtlasImage::Linear(..) => texels * 3,
             AtlasImage::Grey(..) | AtlasImage::Coverage(..) => texels,
         }
@@ -273,7 +275,12 @@ impl AtlasImage<'_> {
 
     fn encode(self) -> Result<Vec<u8>> {
         match self {
-            AtlasImage::Srgb(texels, size) => super::encode_png_srgb(texels, size, size),
+            AtlasImage::Srgb(ColourTexels::Linear(texels), size) => {
+                super::encode_png_srgb(texels, size, size)
+            }
+            AtlasImage::Srgb(ColourTexels::Srgb8(bytes), size) => {
+                super::encode_png_rgb8_with(bytes, size, size, super::PngCompression::Small)
+            }
             AtlasImage::Linear(texels, size) => super::encode_png_linear(texels, size, size),
             AtlasImage::Grey(values, size) => super::encode_png_grey(values, size, size),
             AtlasImage::Coverage(covered, size) => {
@@ -302,13 +309,13 @@ fn plan_material<'a>(
         listed.push((m, name, image));
         listed.len() - 1
     };
-    fn chain<'a, T>(
+    fn chain<'a, M>(
         add: &mut impl FnMut(String, AtlasImage<'a>) -> usize,
         name: &str,
         level0: AtlasImage<'a>,
-        mips: &'a [Vec<T>],
+        mips: &'a [M],
         res: u32,
-        image: impl Fn(&'a [T], u32) -> AtlasImage<'a>,
+        image: impl Fn(&'a M, u32) -> AtlasImage<'a>,
     ) -> ImageSlot {
         let level0 = add(name.to_string(), level0);
         let mips = mips
@@ -373,7 +380,7 @@ fn plan_material<'a>(
                 AtlasImage::Grey(&view.mask, res),
                 &view.mask_mips,
                 res,
-                AtlasImage::Grey,
+                |mask, size| AtlasImage::Grey(mask, size),
             );
             let levels = view
                 .levels

@@ -138,7 +138,7 @@ fn sampled_texels(baked: &Baked, limit: usize) -> Vec<usize> {
 fn texel<'a>(baked: &'a Baked, shades: &'a [f32], i: usize) -> TexelLevels<'a> {
     TexelLevels {
         shades,
-        colours: baked.levels.iter().map(|l| l.texels[i]).collect(),
+        colours: baked.levels.iter().map(|l| l.texels.get(i)).collect(),
     }
 }
 

@@ -164,7 +164,7 @@ fn covered_colour(baked: &Baked, uv: Vec2) -> Option<Vec<(f32, Vec4)>> {
                 let sum: Vec4 = taps
                     .iter()
                     .filter(|(i, _)| baked.covered[*i])
-                    .map(|&(i, w)| level.texels[i].extend(1.0) * w)
+                    .map(|&(i, w)| level.texels.get(i).extend(1.0) * w)
                     .sum();
                 (level.shade, sum / covered)
             })

@@ -20,6 +20,7 @@ use serde_json::Value;
 
 use crate::atlas::MaterialAtlas;
 use crate::atlas::dilate::FillValue;
+use crate::bake::ShadeAtlas;
 use crate::baker::MaterialBake;
 use crate::error::{Error, Result};
 use crate::extension::{EXTENSION, PaintedShading};
@@ -308,7 +309,7 @@ pub struct Ktx2Encoded {
 /// the same lanes of four would) and written out as four-lane texels.
 fn chain_of<T: FillValue + Rgba>(
     level0: &[T],
-    custom: &[Vec<T>],
+    custom: &[impl AsRef<[T]>],
     weight: &[f32],
     res: u32,
 ) -> Vec<(u32, Vec<Vec4>)> {
@@ -319,10 +320,19 @@ fn chain_of<T: FillValue + Rgba>(
     for (i, level) in automatic.into_iter().enumerate() {
         let texels = custom
             .get(i)
-            .map_or_else(|| rgba(&level.texels), |c| rgba(c));
+            .map_or_else(|| rgba(&level.texels), |c| rgba(c.as_ref()));
         levels.push((level.size, texels));
     }
     levels
+}
+
+/// The custom levels of an atlas that has none.
+const NO_CUSTOM_LEVELS: &[Vec<Vec4>] = &[];
+
+/// [`chain_of`] a colour atlas, from its linear texels.
+fn colour_chain_of(atlas: &ShadeAtlas, weight: &[f32], res: u32) -> Vec<(u32, Vec<Vec4>)> {
+    let custom: Vec<_> = atlas.mips.iter().map(|m| m.linear()).collect();
+    chain_of(&atlas.texels.linear(), &custom, weight, res)
 }
 
 /// The atlases of one painted material as KTX2 jobs, found through its typed extension in
@@ -377,7 +387,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             format!("{stem}_shade_{:.3}.ktx2", level.shade),
             Content::Colour,
             Encoding::Srgb,
-            chain_of(&level.texels, &level.mips, &coverage, res),
+            colour_chain_of(level, &coverage, res),
             level.mips.len(),
         );
     }
@@ -398,7 +408,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
                 format!("{view_stem}_shade_{:.3}.ktx2", level.shade),
                 Content::Colour,
                 Encoding::Srgb,
-                chain_of(&level.texels, &level.mips, &view.mask, res),
+                colour_chain_of(level, &view.mask, res),
                 level.mips.len(),
             );
         }
@@ -409,7 +419,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             format!("{stem}_shininess.ktx2"),
             Content::Data,
             Encoding::Unorm,
-            chain_of(&grey(values), &[], &surface, res),
+            chain_of(&grey(values), NO_CUSTOM_LEVELS, &surface, res),
             0,
         );
     }
@@ -419,7 +429,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             format!("{stem}_coverage.ktx2"),
             Content::Data,
             Encoding::Unorm,
-            chain_of(&grey(&coverage), &[], &surface, res),
+            chain_of(&grey(&coverage), NO_CUSTOM_LEVELS, &surface, res),
             0,
         );
     }
@@ -431,7 +441,7 @@ pub fn jobs(json: &Value, bake: &MaterialBake) -> Result<Vec<Ktx2Job>> {
             format!("{stem}_normal.ktx2"),
             Content::Normal,
             Encoding::Unorm,
-            chain_of(normals, &[], &surface, res),
+            chain_of(normals, NO_CUSTOM_LEVELS, &surface, res),
             0,
         );
     }
