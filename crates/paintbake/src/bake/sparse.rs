@@ -89,15 +89,12 @@ impl<T: Pod + Send> SparseSums<T> {
     pub(super) fn put(&mut self, i: usize, value: T) {
         debug_assert!(i < self.len);
         let (block, at) = self.locate(i);
-        let slot = match self.slots[block] {
-            NO_BLOCK if is_zero(&value) => return,
-            NO_BLOCK => {
-                let slot = *self.used.get_mut();
-                *self.used.get_mut() += 1;
-                self.slots[block] = slot as u32;
-                slot
-            }
-            slot => slot as usize,
+        let used = self.used.get_mut();
+        let Some(slot) = block_to_write(&mut self.slots[block], &value, || {
+            *used += 1;
+            *used - 1
+        }) else {
+            return;
         };
         self.store[slot * BLOCK + at] = value;
     }
@@ -130,6 +127,27 @@ impl<T: Pod + Send> SparseSums<T> {
     #[cfg(test)]
     pub(super) fn heap_bytes(&mut self) -> usize {
         *self.used.get_mut() * BLOCK * std::mem::size_of::<T>()
+    }
+}
+
+/// The block a write of `value` lands in, given its block's `slot`: the block the slot
+/// has, or a fresh one from `take` (which the slot keeps) the first time a value that is
+/// not zero is written there; `None` for a zero written where no block is, which changes
+/// nothing a read sees.
+#[inline]
+fn block_to_write<T: Pod>(
+    slot: &mut u32,
+    value: &T,
+    take: impl FnOnce() -> usize,
+) -> Option<usize> {
+    match *slot {
+        NO_BLOCK if is_zero(value) => None,
+        NO_BLOCK => {
+            let fresh = take();
+            *slot = fresh as u32;
+            Some(fresh)
+        }
+        block => Some(block as usize),
     }
 }
 
@@ -183,17 +201,15 @@ impl<T: Pod> SparseRun<'_, T> {
     /// Sets the sum at point `k` of the run.
     #[inline]
     pub(super) fn put(&mut self, k: usize, value: T) {
-        let slot = match self.slots[k / BLOCK] {
-            NO_BLOCK if is_zero(&value) => return,
-            NO_BLOCK => {
-                let slot = self.store.used.fetch_add(1, Ordering::Relaxed);
-                // Every slot takes at most one block and there are as many blocks as
-                // slots, so the store cannot run out.
-                assert!(slot < self.store.blocks, "sparse sums out of blocks");
-                self.slots[k / BLOCK] = slot as u32;
-                slot
-            }
-            slot => slot as usize,
+        let store = self.store;
+        let Some(slot) = block_to_write(&mut self.slots[k / BLOCK], &value, || {
+            let slot = store.used.fetch_add(1, Ordering::Relaxed);
+            // Every slot takes at most one block and there are as many blocks as slots,
+            // so the store cannot run out.
+            assert!(slot < store.blocks, "sparse sums out of blocks");
+            slot
+        }) else {
+            return;
         };
         // SAFETY: as in `get`: `slot` is this run's alone and inside the store.
         unsafe { *self.store.ptr.add(slot * BLOCK + k % BLOCK) = value };
