@@ -251,3 +251,84 @@ fn available_memory_is_found_on_linux() {
     assert!(bytes > 0, "{what}");
     println!("available: {} ({what})", limits::human_bytes(bytes));
 }
+
+/// The command line's bake (`BakeOptions::compact_colour`) keeps finished colour atlases
+/// as their PNGs' bytes, so an 8192² bake stays under 6 GB (docs/limits.md), but only
+/// where PNGs are all it writes: with `--exr` or `--mtoon` the atlases stay floats. Either
+/// way the asset is the same to the byte.
+#[test]
+fn compact_colour_atlases_serve_pngs_alone_and_change_no_byte() {
+    use paintbake::bake::{BakeOptions, ColourTexels};
+    use paintbake::pipeline::{JobOptions, Quiet, bake_scene};
+
+    let dir = scratch_dir("limits_compact_colour");
+    let scene = paintbake::demo::write_demo(&dir, &paintbake::demo::DemoOptions::small())
+        .expect("the demo scene is written");
+    let compact = BakeOptions {
+        compact_colour: true,
+        ..Default::default()
+    };
+    let bake = |name: &str, options: JobOptions| {
+        let output = dir.join(name);
+        let outcome = bake_scene(&scene, &output, &options, &Quiet).expect("the demo bakes");
+        (outcome, std::fs::read(&output).unwrap())
+    };
+    let colour = |outcome: &paintbake::pipeline::Outcome| -> Vec<bool> {
+        let baked = outcome.baked();
+        let atlases = baked
+            .levels
+            .iter()
+            .chain(baked.views.iter().flat_map(|v| &v.levels));
+        atlases
+            .flat_map(|a| std::iter::once(&a.texels).chain(&a.mips))
+            .map(|t| matches!(t, ColourTexels::Srgb8(_)))
+            .collect()
+    };
+    let (floats, floats_glb) = bake("floats.glb", JobOptions::default());
+    let (bytes, bytes_glb) = bake(
+        "bytes.glb",
+        JobOptions {
+            bake: compact.clone(),
+            ..Default::default()
+        },
+    );
+    // The demo has a view painting and a hand-painted far level: every kind of level.
+    let held = colour(&bytes);
+    assert!(
+        held.len() > 2 * (bytes.baked().levels.len() + 1),
+        "{held:?}"
+    );
+    assert!(
+        held.iter().all(|&c| c),
+        "every colour atlas compact: {held:?}"
+    );
+    assert!(colour(&floats).iter().all(|&c| !c));
+    assert!(
+        bytes_glb == floats_glb,
+        "the compact bake wrote a different asset"
+    );
+    for (name, options) in [
+        (
+            "exr.glb",
+            JobOptions {
+                exr_dir: Some(dir.join("atlases")),
+                bake: compact.clone(),
+                ..Default::default()
+            },
+        ),
+        (
+            "mtoon.glb",
+            JobOptions {
+                mtoon: true,
+                bake: compact.clone(),
+                ..Default::default()
+            },
+        ),
+    ] {
+        let (outcome, _) = bake(name, options);
+        assert!(
+            colour(&outcome).iter().all(|&c| !c),
+            "{name}: floats are needed"
+        );
+    }
+}
