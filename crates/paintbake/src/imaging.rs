@@ -142,6 +142,28 @@ fn srgb8_encoding() -> &'static Srgb8Encoding {
     })
 }
 
+/// Three sRGB bytes per texel of linear `texels` ([`linear_to_srgb8`] of each channel;
+/// alpha dropped), what an RGB PNG of them holds. Written into a buffer of the final size,
+/// three bytes at a time (a `flat_map` collect does not know its length, and pushing checks
+/// the capacity per texel), in parallel rows of `row` texels: an 8192² atlas is 67M texels.
+pub fn srgb8_bytes(texels: &[impl Rgba], row: usize) -> Vec<u8> {
+    use rayon::prelude::*;
+    let srgb = Srgb8Encoder::new();
+    let mut bytes = vec![0u8; texels.len() * 3];
+    let row = row.max(1);
+    bytes
+        .par_chunks_mut(row * 3)
+        .zip(texels.par_chunks(row))
+        .with_min_len(16)
+        .for_each(|(out, texels)| {
+            for (out, t) in out.chunks_exact_mut(3).zip(texels) {
+                let t = t.rgba();
+                out.copy_from_slice(&[srgb.encode(t.x), srgb.encode(t.y), srgb.encode(t.z)]);
+            }
+        });
+    bytes
+}
+
 /// The reference for [`linear_to_srgb8`]: a binary search of the same thresholds.
 #[cfg(test)]
 pub(crate) fn linear_to_srgb8_search(c: f32) -> u8 {

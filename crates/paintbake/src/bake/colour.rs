@@ -12,9 +12,8 @@
 use std::borrow::Cow;
 
 use glam::Vec3;
-use rayon::prelude::*;
 
-use crate::imaging::{Srgb8Encoder, srgb8_to_linear};
+use crate::imaging::{srgb8_bytes, srgb8_to_linear};
 
 /// The texels of one colour atlas (or one of its mip levels), row-major.
 #[derive(Clone, Debug, PartialEq)]
@@ -81,23 +80,6 @@ impl ColourTexels {
             ColourTexels::Srgb8(bytes) => Cow::Borrowed(bytes),
         }
     }
-}
-
-/// Three sRGB bytes per texel of linear `texels`, in parallel rows of `row` texels.
-fn srgb8_bytes(texels: &[Vec3], row: usize) -> Vec<u8> {
-    let srgb = Srgb8Encoder::new();
-    let mut bytes = vec![0u8; texels.len() * 3];
-    let row = row.max(1);
-    bytes
-        .par_chunks_mut(row * 3)
-        .zip(texels.par_chunks(row))
-        .with_min_len(16)
-        .for_each(|(out, texels)| {
-            for (out, t) in out.chunks_exact_mut(3).zip(texels) {
-                out.copy_from_slice(&[srgb.encode(t.x), srgb.encode(t.y), srgb.encode(t.z)]);
-            }
-        });
-    bytes
 }
 
 #[cfg(test)]

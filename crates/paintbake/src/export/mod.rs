@@ -21,10 +21,9 @@ pub mod mtoon;
 pub mod package;
 
 use glam::{Vec3, Vec4};
-use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::imaging::{Rgba, Srgb8Encoder};
+use crate::imaging::Rgba;
 use crate::scene::BlendMode;
 use crate::shading::Light;
 
@@ -79,21 +78,9 @@ pub fn encode_png_srgb_with(
     height: u32,
     compression: PngCompression,
 ) -> Result<Vec<u8>> {
-    // Written into a buffer of the final size, three bytes at a time: a `flat_map`
-    // collect does not know its length, and pushing checks the capacity per texel. In
-    // parallel rows: the export encodes an 8192² atlas while the other core may be free.
-    let srgb = Srgb8Encoder::new();
-    let mut rgb = vec![0u8; texels.len() * 3];
-    let row = (width as usize).max(1);
-    rgb.par_chunks_mut(row * 3)
-        .zip(texels.par_chunks(row))
-        .with_min_len(16)
-        .for_each(|(out, texels)| {
-            for (out, t) in out.chunks_exact_mut(3).zip(texels) {
-                let t = t.rgba();
-                out.copy_from_slice(&[srgb.encode(t.x), srgb.encode(t.y), srgb.encode(t.z)]);
-            }
-        });
+    // In parallel rows: the export encodes an 8192² atlas while the other core may be
+    // free.
+    let rgb = crate::imaging::srgb8_bytes(texels, width as usize);
     encode_png_rgb8_with(&rgb, width, height, compression)
 }
 
