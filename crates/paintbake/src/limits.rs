@@ -423,8 +423,9 @@ mod tests {
     /// texel as a surface texel (81% are here), and a view painting's sums as if it saw
     /// the whole surface, its worst case (this scene's view painting wrote about 22% of
     /// its blocks, 410 MiB of sums instead of 1,844). With `--exr`, `--ktx2` or `--mtoon`
-    /// the colour atlases stay floats, and the same bake peaks at 6,105 MiB, 1.59 times
-    /// under the estimate.
+    /// the export holds the colour atlases as floats, as every bake did before the tenth
+    /// pass of docs/performance.md, when this one peaked at 6,105 MiB (1.59 times under
+    /// the estimate).
     #[test]
     fn the_estimate_lies_a_little_above_the_measured_8192_peak() {
         let scale_scene = BakeSize {
