@@ -452,16 +452,14 @@ impl Accumulator {
             .map(|(p, _)| p)
             .zip(view_sums)
             .collect();
+        let finish = ViewFinish {
+            surface: &surface,
+            first_hand_painted,
+            compact: options.compact_colour,
+        };
         let views = jobs
             .into_par_iter()
-            .map(|(p, (masks, values))| {
-                let finish = ViewFinish {
-                    surface: &surface,
-                    first_hand_painted,
-                    compact: options.compact_colour,
-                };
-                view_atlas(p, &index, side, masks, values, &finish, &plans)
-            })
+            .map(|(p, (masks, values))| view_atlas(p, &index, side, masks, values, &finish, &plans))
             .collect();
 
         let surface_texels = covered_count + uncovered;

@@ -398,30 +398,29 @@ pub fn bake_atlases(
             )
         })
         .collect();
-    if first.is_some() {
-        for (baked, levels) in baked.iter_mut().zip(levels) {
-            for level in levels {
-                // A baked level is a chain's level itself: it has no automatic levels.
-                let at_level = level.sums.finish(
-                    &level_layout,
-                    &level_paintings,
-                    geometry,
-                    Cow::Owned(level.texels),
-                    None,
-                    options,
-                );
-                debug_assert_eq!(
-                    at_level.resolution,
-                    crate::mips::level_size(res, level.level)
-                );
-                for (atlas, baked_level) in baked.levels.iter_mut().zip(at_level.levels) {
+    // Without hand-painted levels every atlas's list of baked levels is empty.
+    for (baked, levels) in baked.iter_mut().zip(levels) {
+        for level in levels {
+            // A baked level is a chain's level itself: it has no automatic levels.
+            let at_level = level.sums.finish(
+                &level_layout,
+                &level_paintings,
+                geometry,
+                Cow::Owned(level.texels),
+                None,
+                options,
+            );
+            debug_assert_eq!(
+                at_level.resolution,
+                crate::mips::level_size(res, level.level)
+            );
+            for (atlas, baked_level) in baked.levels.iter_mut().zip(at_level.levels) {
+                atlas.mips.push(baked_level.texels);
+            }
+            for (view, baked_view) in baked.views.iter_mut().zip(at_level.views) {
+                view.mask_mips.push(baked_view.mask);
+                for (atlas, baked_level) in view.levels.iter_mut().zip(baked_view.levels) {
                     atlas.mips.push(baked_level.texels);
-                }
-                for (view, baked_view) in baked.views.iter_mut().zip(at_level.views) {
-                    view.mask_mips.push(baked_view.mask);
-                    for (atlas, baked_level) in view.levels.iter_mut().zip(baked_view.levels) {
-                        atlas.mips.push(baked_level.texels);
-                    }
                 }
             }
         }

@@ -275,11 +275,9 @@ impl AtlasImage<'_> {
 
     fn encode(self) -> Result<Vec<u8>> {
         match self {
-            AtlasImage::Srgb(ColourTexels::Linear(texels), size) => {
-                super::encode_png_srgb(texels, size, size)
-            }
-            AtlasImage::Srgb(ColourTexels::Srgb8(bytes), size) => {
-                super::encode_png_rgb8_with(bytes, size, size, super::PngCompression::Small)
+            AtlasImage::Srgb(texels, size) => {
+                let bytes = texels.srgb8(size as usize);
+                super::encode_png_rgb8_with(&bytes, size, size, super::PngCompression::Small)
             }
             AtlasImage::Linear(texels, size) => super::encode_png_linear(texels, size, size),
             AtlasImage::Grey(values, size) => super::encode_png_grey(values, size, size),
