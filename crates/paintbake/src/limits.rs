@@ -194,12 +194,13 @@ impl BakeSize {
         resampling.max(export)
     }
 
-    /// The first-hit buffers of the paintings prepared together (24 bytes per view
-    /// pixel), which [`crate::bake::PREPARED_BYTES`] bounds; counted per image pixel, so
+    /// The first-hit buffers of the paintings prepared together
+    /// ([`crate::visibility::BYTES_PER_VIEW_PIXEL`]), which [`crate::bake::PREPARED_BYTES`]
+    /// bounds; counted per image pixel, so
     /// an over-estimate for paintings of several shade images.
     fn prepared_bytes(&self) -> u64 {
         self.painting_pixels
-            .saturating_mul(24)
+            .saturating_mul(crate::visibility::BYTES_PER_VIEW_PIXEL as u64)
             .min(crate::bake::PREPARED_BYTES as u64)
     }
 

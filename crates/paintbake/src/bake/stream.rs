@@ -26,7 +26,9 @@ use crate::atlas::texels::AtlasTriangles;
 use crate::error::Result;
 use crate::mesh::WorldGeometry;
 use crate::painting::PaintingImages;
-use crate::visibility::{LayerFaces, SceneBvh, View, ViewProjection, ViewVisibility, layer_faces};
+use crate::visibility::{
+    BYTES_PER_VIEW_PIXEL, LayerFaces, SceneBvh, View, ViewProjection, ViewVisibility, layer_faces,
+};
 
 /// What the bake must know of a painting before its images are loaded.
 #[derive(Clone, Debug)]
@@ -144,8 +146,9 @@ impl VisibilityCache {
 /// ([`crate::limits::BakeSize`]) counts the images of this many.
 pub const MAX_BATCH: usize = 4;
 
-/// The most bytes of first-hit buffers (24 per view pixel: triangle, distance and the
-/// halo test's record) that the paintings prepared together may hold; beyond it they are
+/// The most bytes of first-hit buffers
+/// ([`crate::visibility::BYTES_PER_VIEW_PIXEL`]) that the paintings prepared together may
+/// hold; beyond it they are
 /// prepared and added one at a time, so that a batch of huge paintings costs no more
 /// memory than one.
 pub const PREPARED_BYTES: usize = 128 << 20;
@@ -156,7 +159,7 @@ pub const PREPARED_BYTES: usize = 128 << 20;
 fn prepare_groups(inputs: &[PaintingInput]) -> Vec<std::ops::Range<usize>> {
     let bytes: usize = inputs
         .iter()
-        .map(|p| p.view.width as usize * p.view.height as usize * 24)
+        .map(|p| p.view.width as usize * p.view.height as usize * BYTES_PER_VIEW_PIXEL)
         .sum();
     if bytes <= PREPARED_BYTES {
         std::iter::once(0..inputs.len()).collect()
@@ -193,9 +196,9 @@ pub fn seen_triangles(
             })
             .collect();
         for v in made {
-            match &v.gbuffer {
-                Some(g) => {
-                    for &t in &g.triangle {
+            match &v.buffer {
+                Some(buffer) => {
+                    for t in buffer.seen() {
                         if (t as usize) < count && v.faces.paintable(t) {
                             seen[t as usize] = true;
                         }

@@ -419,22 +419,53 @@ pub struct ViewVisibility {
     pub view: View,
     pub method: VisibilityMethod,
     pub faces: LayerFaces,
-    /// The first-hit buffer at the view's image size; `None` without occlusion culling.
-    pub gbuffer: Option<GBuffer>,
-    /// Per pixel of the buffer, what the halo test asks of its hit, made once per view
-    /// instead of once per texel tap.
+    /// The first-hit buffer at the view's image size, as the halo test reads it; `None`
+    /// without occlusion culling.
+    pub buffer: Option<HitBuffer>,
+}
+
+/// The most bytes a view's visibility holds per pixel of its image: while its hits are
+/// made, the first-hit buffer's two arrays (triangle and distance) beside them; once they
+/// are, the hits alone (8).
+pub const BYTES_PER_VIEW_PIXEL: usize = 16;
+
+/// A view's first-hit buffer ([`GBuffer`]) as the sight test reads it: per pixel one
+/// [`PixelHit`], made once per view instead of once per texel tap. It replaces the
+/// buffer's two arrays rather than sitting beside them: 8 bytes a pixel where both made
+/// 24, which is what the bake's visibility cache holds per pixel of each painting and,
+/// on this project's virtual machines, where first touches of fresh memory cost about a
+/// second per gigabyte, time as well as memory.
+pub struct HitBuffer {
+    pub width: u32,
+    pub height: u32,
     hits: Vec<PixelHit>,
 }
 
-/// A first-hit buffer pixel's hit: the world point its ray reaches, the triangle it sees
-/// and whether that face can hold this view's colour (front-facing along the pixel's ray,
-/// and paintable at this layer). Computed with the very expressions the per-tap test
-/// used, so the test's results are unchanged. The triangle is kept here as well as in the
-/// buffer so that a tap reads one 16-byte record instead of two arrays: the taps' cache
-/// misses were the hot spot of the sight test.
+impl HitBuffer {
+    /// The triangles the buffer's pixels see, one per pixel that sees any.
+    pub fn seen(&self) -> impl Iterator<Item = u32> + '_ {
+        self.hits
+            .iter()
+            .filter(|h| !h.is_miss())
+            .map(|h| h.triangle())
+    }
+
+    /// Bytes on the heap.
+    fn heap_bytes(&self) -> usize {
+        self.hits.len() * std::mem::size_of::<PixelHit>()
+    }
+}
+
+/// A first-hit buffer pixel's hit: the distance along its ray, the triangle it sees and
+/// whether that face can hold this view's colour (front-facing along the pixel's ray, and
+/// paintable at this layer), in one 8-byte record so that a tap reads one array: the
+/// taps' cache misses were the hot spot of the sight test. The world point the halo test
+/// compares is the pixel's ray at that distance ([`PixelHit::point`]), with the very
+/// expressions of the buffer's own pass, so the test's results are unchanged.
 #[derive(Clone, Copy, Debug)]
 struct PixelHit {
-    point: Vec3,
+    /// Distance along the pixel's ray ([`GBuffer::t`]).
+    t: f32,
     /// The triangle seen, with [`PixelHit::USABLE`] set when its face is usable;
     /// [`GBuffer::MISS`] for background. Triangle indices stay below
     /// [`crate::limits::MAX_TRIANGLES`] (2²⁴), so the top bit is free.
@@ -459,9 +490,20 @@ impl PixelHit {
     fn usable(self) -> bool {
         self.tag & Self::USABLE != 0
     }
+
+    /// The world point of pixel (`px`, `py`) of a `width` × `height` buffer of `camera`:
+    /// its ray at the hit's distance. Only taps on another triangle than the texel's ask
+    /// for it, so the ray is made there rather than stored for every pixel.
+    #[inline]
+    fn point(self, camera: &Camera, px: u32, py: u32, width: u32, height: u32) -> Vec3 {
+        let v = (py as f32 + 0.5) / height as f32;
+        let pixel_uv = Vec2::new((px as f32 + 0.5) / width as f32, v);
+        let (origin, direction) = camera.ray(pixel_uv);
+        origin + direction * self.t
+    }
 }
 
-/// The [`PixelHit`] of every pixel of `g` (background pixels get the origin and a miss).
+/// The [`PixelHit`] of every pixel of `g` (background pixels get a miss).
 // `!(a >= 0)` rather than `a < 0`: a NaN normal must count as facing away, as it did.
 #[allow(clippy::neg_cmp_op_on_partial_ord)]
 fn pixel_hits(
@@ -472,7 +514,7 @@ fn pixel_hits(
 ) -> Vec<PixelHit> {
     const _: () = assert!(crate::limits::MAX_TRIANGLES <= PixelHit::USABLE as u64);
     let background = PixelHit {
-        point: Vec3::ZERO,
+        t: f32::INFINITY,
         tag: GBuffer::MISS,
     };
     let mut hits = vec![background; g.triangle.len()];
@@ -496,11 +538,11 @@ fn pixel_hits(
                     continue;
                 }
                 let pixel_uv = Vec2::new((px as f32 + 0.5) / g.width as f32, v);
-                let (origin, direction) = view.camera.ray(pixel_uv);
+                let (_, direction) = view.camera.ray(pixel_uv);
                 let usable = !(geometry.face_normals[hit as usize].dot(direction) >= 0.0)
                     && state.paintable(hit);
                 *out = PixelHit {
-                    point: origin + direction * t,
+                    t,
                     tag: hit | if usable { PixelHit::USABLE } else { 0 },
                 };
             }
@@ -509,15 +551,10 @@ fn pixel_hits(
 }
 
 impl ViewVisibility {
-    /// Bytes this visibility holds on the heap: the layer tables, the first-hit buffer
-    /// and the per-pixel hits made from it (which the first-hit buffer alone undercounts
-    /// threefold).
+    /// Bytes this visibility holds on the heap: the layer tables and the hit buffer.
     pub fn heap_bytes(&self) -> usize {
         let faces = self.faces.front.len() + self.faces.peeled.len() + self.faces.ignore.len();
-        let buffer = self.gbuffer.as_ref().map_or(0, |g| {
-            g.triangle.len() * std::mem::size_of::<u32>() + g.t.len() * std::mem::size_of::<f32>()
-        });
-        faces + buffer + self.hits.len() * std::mem::size_of::<PixelHit>()
+        faces + self.buffer.as_ref().map_or(0, HitBuffer::heap_bytes)
     }
 
     pub fn new(
@@ -578,15 +615,17 @@ impl ViewVisibility {
                 ),
             },
         });
-        let hits = gbuffer
-            .as_ref()
-            .map_or_else(Vec::new, |g| pixel_hits(g, view, geometry, &faces));
+        // The buffer's own arrays are dropped as soon as its hits are made.
+        let buffer = gbuffer.map(|g| HitBuffer {
+            width: g.width,
+            height: g.height,
+            hits: pixel_hits(&g, view, geometry, &faces),
+        });
         ViewVisibility {
             view: *view,
             method,
             faces,
-            gbuffer,
-            hits,
+            buffer,
         }
     }
 
@@ -639,7 +678,7 @@ impl ViewVisibility {
     #[inline(always)]
     pub fn sight(&self, bvh: &SceneBvh, geometry: &WorldGeometry, texel: &Texel) -> Option<Sight> {
         let view = &self.view;
-        let uv = match (self.method, &self.gbuffer) {
+        let uv = match (self.method, &self.buffer) {
             (VisibilityMethod::DepthPrepass, Some(_)) => {
                 // Tests 1-2 only; the buffer decides whether test 3 needs a ray.
                 match frame_test(view, &self.faces, texel.triangle, texel.position) {
@@ -658,11 +697,11 @@ impl ViewVisibility {
         let to_camera = view.camera.to_camera(texel.position);
         let depth = (texel.position - view.camera.eye).dot(view.camera.forward());
         let pixel = view.camera.pixel_size_at(depth.max(0.0), view.height);
-        let taps = match &self.gbuffer {
-            Some(g) => {
+        let taps = match &self.buffer {
+            Some(buffer) => {
                 let (taps, certain) = footprint_taps(
-                    g,
-                    &self.hits,
+                    buffer,
+                    &view.camera,
                     geometry,
                     texel,
                     uv,
@@ -834,8 +873,8 @@ fn ray_to(camera: &Camera, p: Vec3) -> (Vec3, Vec3, f32) {
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn footprint_taps(
-    g: &GBuffer,
-    hits: &[PixelHit],
+    g: &HitBuffer,
+    camera: &Camera,
     geometry: &WorldGeometry,
     texel: &Texel,
     uv: Vec2,
@@ -873,12 +912,13 @@ fn footprint_taps(
     {
         let (px, py) = (px.min(g.width - 1), py.min(g.height - 1));
         let i = (py * g.width + px) as usize;
-        let hit = hits[i];
+        let hit = g.hits[i];
         if hit.is_miss() {
             continue;
         }
         if hit.triangle() != tri {
-            let (point, usable) = (hit.point, hit.usable());
+            let point = hit.point(camera, px, py, g.width, g.height);
+            let usable = hit.usable();
             // The normal faces the camera, so positive distances are in front of the plane.
             let offset = (point - p).dot(normal);
             if offset > tolerance {
@@ -983,8 +1023,9 @@ mod tests {
 
     #[test]
     fn heap_bytes_counts_every_per_pixel_buffer() {
-        // The bake's visibility cache budgets by this figure: a first-hit buffer of 8
-        // bytes per pixel plus its 16-byte hits, and three bytes per triangle.
+        // The bake's visibility cache budgets by this figure: one 8-byte hit per pixel
+        // (the first-hit buffer's own arrays are gone once the hits are made), and three
+        // bytes per triangle.
         let (geometry, _) = two_walls(0.1);
         let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
         let v = ViewVisibility::new(
@@ -993,8 +1034,8 @@ mod tests {
             &view_from(Vec3::Z),
             VisibilityMethod::default(),
         );
-        assert_eq!(std::mem::size_of::<PixelHit>(), 16);
-        assert_eq!(v.heap_bytes(), 256 * 256 * (8 + 16) + 4 * 3);
+        assert_eq!(std::mem::size_of::<PixelHit>(), 8);
+        assert_eq!(v.heap_bytes(), 256 * 256 * 8 + 4 * 3);
     }
 
     #[test]

@@ -133,13 +133,13 @@ mod tests {
                     faces.clone(),
                     Some(&projection),
                 );
-                let (a, b) = (
-                    alone.gbuffer.as_ref().unwrap(),
-                    shared.gbuffer.as_ref().unwrap(),
-                );
-                assert_eq!(a.triangle, b.triangle, "{} at {size}", demo.name);
-                let bits = |t: &[f32]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                assert!(bits(&a.t) == bits(&b.t), "{} at {size}", demo.name);
+                let bits = |v: &ViewVisibility| {
+                    let buffer = v.buffer.as_ref().unwrap();
+                    let hits = buffer.hits.iter().map(|h| (h.tag, h.t.to_bits()));
+                    hits.collect::<Vec<_>>()
+                };
+                let (a, b) = (bits(&alone), bits(&shared));
+                assert!(a == b, "{} at {size}", demo.name);
                 let accepted = alone.accepted_triangles(&geometry, true, None);
                 assert_eq!(
                     accepted,
@@ -160,7 +160,7 @@ mod tests {
                         demo.name
                     );
                 }
-                assert!(a.triangle.iter().any(|&t| t != GBuffer::MISS));
+                assert!(a.iter().any(|&(tag, _)| tag != GBuffer::MISS));
             }
         }
     }
