@@ -135,55 +135,52 @@ impl DilationPlan {
         }
         // Forward sweep: the neighbours above and to the left; backward sweep: those below
         // and to the right. With unit steps in all eight directions this is the exact
-        // chessboard distance.
+        // chessboard distance. Each row takes the row before it in one pass that has no
+        // dependence from texel to texel, then its own left (right) neighbour in a
+        // running minimum: the same exact integer minimum as the texel-by-texel sweep,
+        // which has no such independent pass (and the ring map is the exact distance
+        // however it is reached, so the plan is the same to the last bit).
         let step = |d: u16| d.saturating_add(1).min(UNREACHED - 1);
-        for y in 0..height {
-            let row = y * width;
-            for x in 0..width {
-                let i = row + x;
-                let mut d = ring[i];
-                if d == 0 {
-                    continue;
-                }
-                if x > 0 {
-                    d = d.min(step(ring[i - 1]));
-                }
-                if y > 0 {
-                    let up = i - width;
-                    d = d.min(step(ring[up]));
-                    if x > 0 {
-                        d = d.min(step(ring[up - 1]));
-                    }
-                    if x + 1 < width {
-                        d = d.min(step(ring[up + 1]));
+        let sweep_row = |row: &mut [u16], before: Option<&[u16]>, rightwards: bool| {
+            // Filled texels (0) stay 0: every step is at least 1.
+            if let Some(before) = before {
+                // One step from the nearest of the three texels above (below), the ends
+                // having two: slices of the row before, so that the loop vectorises.
+                let last = width - 1;
+                row[0] = row[0].min(step(before[0].min(before[1.min(last)])));
+                row[last] = row[last].min(step(before[last].min(before[last.saturating_sub(1)])));
+                if width > 2 {
+                    let (left, centre, right) =
+                        (&before[..last - 1], &before[1..last], &before[2..]);
+                    for (((d, &l), &c), &r) in
+                        row[1..last].iter_mut().zip(left).zip(centre).zip(right)
+                    {
+                        *d = (*d).min(step(l.min(c).min(r)));
                     }
                 }
-                ring[i] = d;
             }
+            // The running minimum of d(x') + |x - x'| over the texels passed so far is x
+            // plus the running minimum of d(x') - x': one comparison per texel in the
+            // dependency chain rather than an increment, a saturation and a comparison.
+            let mut best = i32::MAX;
+            let mut run = |(x, d): (usize, &mut u16)| {
+                best = best.min(*d as i32 - x as i32);
+                *d = (best + x as i32).min(UNREACHED as i32 - 1) as u16;
+            };
+            if rightwards {
+                row.iter_mut().enumerate().for_each(&mut run);
+            } else {
+                row.iter_mut().rev().enumerate().for_each(&mut run);
+            }
+        };
+        for y in 0..height {
+            let (done, rest) = ring.split_at_mut(y * width);
+            let before = y.checked_sub(1).map(|up| &done[up * width..]);
+            sweep_row(&mut rest[..width], before, true);
         }
         for y in (0..height).rev() {
-            let row = y * width;
-            for x in (0..width).rev() {
-                let i = row + x;
-                let mut d = ring[i];
-                if d == 0 {
-                    continue;
-                }
-                if x + 1 < width {
-                    d = d.min(step(ring[i + 1]));
-                }
-                if y + 1 < height {
-                    let down = i + width;
-                    d = d.min(step(ring[down]));
-                    if x > 0 {
-                        d = d.min(step(ring[down - 1]));
-                    }
-                    if x + 1 < width {
-                        d = d.min(step(ring[down + 1]));
-                    }
-                }
-                ring[i] = d;
-            }
+            let (upto, below) = ring.split_at_mut((y + 1) * width);
+            sweep_row(&mut upto[y * width..], below.get(..width), false);
         }
         let limit = max_rings.map_or(UNREACHED as usize - 1, |m| m.min(UNREACHED as usize - 1));
         for d in &mut ring {
@@ -204,39 +201,41 @@ impl DilationPlan {
             *s = total;
             total += c;
         }
+        // Each target goes to its ring's next slot, in index order, with the mask of its
+        // neighbours of lower rings: for a row's interior texels from shifted slices of
+        // the three rows ([`interior_sources`]), with no division of an index into a row
+        // and column per target. Together with the sweeps above this made a 2048² plan
+        // of 2.8M targets twice as fast (94-113 ms → 46-51 ms over five rounds that ran
+        // a copy of both versions in turn; their plans compared equal). Serial, like the
+        // rest of the plan: the plan cache makes plans while other atlases wait
+        // for them, and a thread inside a rayon call steals other jobs while it waits for
+        // its own, which could be an atlas waiting for this very plan, on a machine of
+        // three threads or more: a deadlock.
         let mut targets = vec![0u32; total as usize];
-        for (i, &d) in ring.iter().enumerate() {
-            if d != 0 && d != UNREACHED {
-                let slot = &mut starts[d as usize];
-                targets[*slot as usize] = i as u32;
+        let mut sources = vec![0u8; total as usize];
+        let mut masks = vec![0u8; width];
+        for y in 0..height {
+            let row = &ring[y * width..(y + 1) * width];
+            if y > 0 && y + 1 < height && width > 2 {
+                let up = &ring[(y - 1) * width..y * width];
+                let down = &ring[(y + 1) * width..(y + 2) * width];
+                interior_sources(up, row, down, &mut masks[1..width - 1]);
+            }
+            for (x, &own) in row.iter().enumerate() {
+                if own == 0 || own == UNREACHED {
+                    continue;
+                }
+                let interior = x > 0 && y > 0 && x + 1 < width && y + 1 < height;
+                let mask = match interior {
+                    true => masks[x],
+                    false => edge_sources(&ring, width, height, x, y, own),
+                };
+                let slot = &mut starts[own as usize];
+                targets[*slot as usize] = (y * width + x) as u32;
+                sources[*slot as usize] = mask;
                 *slot += 1;
             }
         }
-        // Serial, like the rest of the plan: the plan cache makes plans while other
-        // atlases wait for them, and a thread inside a rayon call steals other jobs while
-        // it waits for its own, which could be an atlas waiting for this very plan, on a
-        // machine of three threads or more: a deadlock.
-        let sources = targets
-            .iter()
-            .map(|&t| {
-                let t = t as usize;
-                let (x, y) = (t % width, t / width);
-                let own = ring[t];
-                let mut mask = 0u8;
-                for (bit, (dx, dy)) in NEIGHBOURS.iter().enumerate() {
-                    let (nx, ny) = (x as isize + dx, y as isize + dy);
-                    if nx >= 0
-                        && ny >= 0
-                        && (nx as usize) < width
-                        && (ny as usize) < height
-                        && ring[ny as usize * width + nx as usize] < own
-                    {
-                        mask |= 1 << bit;
-                    }
-                }
-                mask
-            })
-            .collect();
         DilationPlan {
             width,
             targets,
@@ -269,6 +268,48 @@ impl DilationPlan {
     pub fn is_empty(&self) -> bool {
         self.targets.is_empty()
     }
+}
+
+/// Per texel of a row but its two ends, the mask of its neighbours (rows `up`, `row`,
+/// `down`) of lower rings than its own, in [`NEIGHBOURS`]'s order: shifted slices of the
+/// three rows, so that the loop vectorises.
+fn interior_sources(up: &[u16], row: &[u16], down: &[u16], masks: &mut [u8]) {
+    let n = masks.len();
+    fn shifted(r: &[u16], n: usize) -> [&[u16]; 3] {
+        [&r[..n], &r[1..n + 1], &r[2..n + 2]]
+    }
+    let [ul, uc, ur] = shifted(up, n);
+    let [ml, mc, mr] = shifted(row, n);
+    let [dl, dc, dr] = shifted(down, n);
+    for k in 0..n {
+        let own = mc[k];
+        let below = |r: &[u16], bit: u32| ((r[k] < own) as u8) << bit;
+        masks[k] = below(ul, 0)
+            | below(uc, 1)
+            | below(ur, 2)
+            | below(ml, 3)
+            | below(mr, 4)
+            | below(dl, 5)
+            | below(dc, 6)
+            | below(dr, 7);
+    }
+}
+/// The mask of texel (`x`, `y`)'s neighbours of rings below `own`, for a texel on the
+/// atlas's border, where some neighbours do not exist.
+fn edge_sources(ring: &[u16], width: usize, height: usize, x: usize, y: usize, own: u16) -> u8 {
+    let mut mask = 0u8;
+    for (bit, (dx, dy)) in NEIGHBOURS.iter().enumerate() {
+        let (nx, ny) = (x as isize + dx, y as isize + dy);
+        if nx >= 0
+            && ny >= 0
+            && (nx as usize) < width
+            && (ny as usize) < height
+            && ring[ny as usize * width + nx as usize] < own
+        {
+            mask |= 1 << bit;
+        }
+    }
+    mask
 }
 
 /// An atlas with `value(i)` at texel i where it is defined, filled from the defined texels
