@@ -96,7 +96,13 @@ pub struct DilationPlan {
     /// Per target: bit k set when neighbour k (in [`for_each_neighbour`]'s order) is one
     /// of its sources.
     sources: Vec<u8>,
+    /// Where each ring's targets start in `targets`, then where the last one ends.
+    rings: Vec<u32>,
 }
+
+/// Rings of at least this many targets are filled in parallel ([`DilationPlan::apply`]);
+/// smaller ones (the outer rings of a gutter) are not worth a parallel call's cost.
+const PARALLEL_RING: usize = 16 << 10;
 
 /// The 8-neighbour offsets (dx, dy) in [`for_each_neighbour`]'s order: rows from the
 /// top, left to right.
@@ -131,6 +137,7 @@ impl DilationPlan {
                 width,
                 targets: Vec::new(),
                 sources: Vec::new(),
+                rings: Vec::new(),
             };
         }
         // Forward sweep: the neighbours above and to the left; backward sweep: those below
@@ -201,6 +208,14 @@ impl DilationPlan {
             *s = total;
             total += c;
         }
+        // Ring 0 is the filled texels, none of them a target; past the farthest ring
+        // that has any, the rest are empty.
+        let farthest = counts.iter().rposition(|&c| c > 0).unwrap_or(0);
+        let rings: Vec<u32> = starts[1..=farthest.max(1)]
+            .iter()
+            .copied()
+            .chain(std::iter::once(total))
+            .collect();
         // Each target goes to its ring's next slot, in index order, with the mask of its
         // neighbours of lower rings: for a row's interior texels from shifted slices of
         // the three rows ([`interior_sources`]), with no division of an index into a row
@@ -240,15 +255,25 @@ impl DilationPlan {
             width,
             targets,
             sources,
+            rings,
         }
     }
 
     /// Fills the planned texels of `values`: each takes the mean of its neighbours of
     /// lower rings, summed in the fixed neighbour order.
+    ///
+    /// A target's sources all lie in lower rings, so the targets of one ring are
+    /// independent of each other: a large ring's means are gathered in parallel and then
+    /// written, with the same arithmetic and so the same bits as one target at a time.
     pub fn apply<T: FillValue>(&self, values: &mut [T]) {
+        self.apply_parallel_from(values, PARALLEL_RING);
+    }
+
+    /// [`DilationPlan::apply`], filling rings of `min_parallel` targets or more in parallel.
+    fn apply_parallel_from<T: FillValue>(&self, values: &mut [T], min_parallel: usize) {
         let w = self.width as isize;
         let offsets = NEIGHBOURS.map(|(dx, dy)| dy * w + dx);
-        for (&t, &mask) in self.targets.iter().zip(&self.sources) {
+        let mean = |values: &[T], t: u32, mask: u8| {
             let t = t as isize;
             let mut sum = T::ZERO;
             for (bit, offset) in offsets.iter().enumerate() {
@@ -256,7 +281,27 @@ impl DilationPlan {
                     sum = sum + values[(t + offset) as usize];
                 }
             }
-            values[t as usize] = sum / mask.count_ones() as f32;
+            sum / mask.count_ones() as f32
+        };
+        let mut means: Vec<T> = Vec::new();
+        for ring in self.rings.windows(2) {
+            let range = ring[0] as usize..ring[1] as usize;
+            let (targets, sources) = (&self.targets[range.clone()], &self.sources[range]);
+            if targets.len() < min_parallel {
+                for (&t, &mask) in targets.iter().zip(sources) {
+                    values[t as usize] = mean(values, t, mask);
+                }
+                continue;
+            }
+            let shared: &[T] = values;
+            targets
+                .par_iter()
+                .zip(sources)
+                .map(|(&t, &mask)| mean(shared, t, mask))
+                .collect_into_vec(&mut means);
+            for (&t, &m) in targets.iter().zip(&means) {
+                values[t as usize] = m;
+            }
         }
     }
 
@@ -540,9 +585,14 @@ mod tests {
             .collect();
         let mut expected = values.clone();
         reference_fill(&mut expected, &filled, w, h);
+        let plan = DilationPlan::new(&filled, w, h, None);
         let mut got = values.clone();
-        DilationPlan::new(&filled, w, h, None).apply(&mut got);
+        plan.apply(&mut got);
         assert_eq!(got, expected, "bit-identical to the breadth-first fill");
+        // Every ring filled in parallel, as the large rings of a large atlas are.
+        let mut parallel = values.clone();
+        plan.apply_parallel_from(&mut parallel, 1);
+        assert_eq!(parallel, expected, "filled in parallel");
     }
 
     /// The bake fills its one-channel atlases (shininess, height, view masks) as `f32`:
