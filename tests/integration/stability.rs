@@ -1189,6 +1189,29 @@ fn zero_size_and_empty_images_are_refused() {
     }
 }
 
+/// A painting's images decode in parallel, and the one reported of several broken ones is
+/// the first in the scene file, whichever finished first.
+#[test]
+fn the_first_broken_image_in_the_scene_is_the_one_reported() {
+    let scene = plane_scene("stability_first_broken");
+    // Headers that read (so the bake gets as far as decoding) over too little data.
+    for file in ["front_dark.png", "front_lit.png"] {
+        std::fs::write(
+            scene.with_file_name(file),
+            png_claiming(64, 64, &SOME_ZEROS_ZLIB),
+        )
+        .unwrap();
+    }
+    for _ in 0..4 {
+        let message = assert_refused(
+            &scene,
+            &["painting 'front'", "shades[0].image", "front_dark.png"],
+        );
+        assert!(!message.contains("shades[1]"), "{message}");
+        println!("{message}");
+    }
+}
+
 /// Writes a 64x64 RGBA float EXR that is `fill` everywhere except `odd` at one pixel.
 fn write_exr(path: &Path, fill: Vec4, odd: Vec4) {
     let mut pixels = vec![fill; 64 * 64];

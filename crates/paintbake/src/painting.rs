@@ -10,6 +10,7 @@
 use std::path::Path;
 
 use glam::Vec4;
+use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::imaging::{Encoding, LinearImage};
@@ -58,33 +59,44 @@ impl PaintingImages {
                 other => other,
             })
         };
+        // The painting's images decode at once, being independent: a batch of fewer
+        // paintings than threads (a scene's last batch, or a scene of one painting) would
+        // otherwise decode its images on one core. They are taken in the scene file's
+        // order, so the problem reported is the first one there, as when they decoded one
+        // after another.
+        let optional = [
+            ("mask", &spec.mask),
+            ("shininess", &spec.shininess),
+            ("bump", &spec.bump),
+        ];
+        let jobs: Vec<(String, &str, Encoding)> = (spec.shades.iter().enumerate())
+            .map(|(j, shade)| (format!("shades[{j}].image"), &*shade.image, Encoding::Srgb))
+            .chain(optional.iter().filter_map(|(field, file)| {
+                Some((field.to_string(), file.as_deref()?, Encoding::Linear))
+            }))
+            .chain(
+                spec.mips
+                    .iter()
+                    .enumerate()
+                    .map(|(j, mip)| (format!("mips[{j}].image"), &*mip.image, Encoding::Srgb)),
+            )
+            .collect();
+        let decoded: Vec<Result<LinearImage>> = jobs
+            .par_iter()
+            .map(|(field, file, encoding)| read(field, file, *encoding))
+            .collect();
+        let mut decoded = decoded.into_iter();
+        let mut next = || decoded.next().expect("one decoded image per job");
         let mut shades = Vec::with_capacity(spec.shades.len());
-        for (j, shade) in spec.shades.iter().enumerate() {
-            shades.push((
-                shade.value,
-                read(&format!("shades[{j}].image"), &shade.image, Encoding::Srgb)?,
-            ));
+        for shade in &spec.shades {
+            shades.push((shade.value, next()?));
         }
-        let mask = spec
-            .mask
-            .as_deref()
-            .map(|m| read("mask", m, Encoding::Linear))
-            .transpose()?;
-        let shininess = spec
-            .shininess
-            .as_deref()
-            .map(|m| read("shininess", m, Encoding::Linear))
-            .transpose()?;
-        let bump = spec
-            .bump
-            .as_deref()
-            .map(|m| read("bump", m, Encoding::Linear))
-            .transpose()?;
-
+        let mask = spec.mask.as_ref().map(|_| next()).transpose()?;
+        let shininess = spec.shininess.as_ref().map(|_| next()).transpose()?;
+        let bump = spec.bump.as_ref().map(|_| next()).transpose()?;
         let mut mips = Vec::with_capacity(spec.mips.len());
-        for (j, mip) in spec.mips.iter().enumerate() {
-            let image = read(&format!("mips[{j}].image"), &mip.image, Encoding::Srgb)?;
-            mips.push((mip.level, mip.value, image));
+        for mip in &spec.mips {
+            mips.push((mip.level, mip.value, next()?));
         }
 
         let (reference_file, reference) = (&spec.shades[0].image, &shades[0].1);
