@@ -196,8 +196,8 @@ impl BakeSize {
 
     /// The first-hit buffers of the paintings prepared together
     /// ([`crate::visibility::BYTES_PER_VIEW_PIXEL`]), which [`crate::bake::PREPARED_BYTES`]
-    /// bounds; counted per image pixel, so
-    /// an over-estimate for paintings of several shade images.
+    /// bounds; counted per image pixel, so an over-estimate for paintings of several shade
+    /// images.
     fn prepared_bytes(&self) -> u64 {
         self.painting_pixels
             .saturating_mul(crate::visibility::BYTES_PER_VIEW_PIXEL as u64)

@@ -69,7 +69,10 @@ impl PaintingImages {
             ("shininess", &spec.shininess),
             ("bump", &spec.bump),
         ];
-        let jobs: Vec<(String, &str, Encoding)> = (spec.shades.iter().enumerate())
+        let jobs: Vec<(String, &str, Encoding)> = spec
+            .shades
+            .iter()
+            .enumerate()
             .map(|(j, shade)| (format!("shades[{j}].image"), &*shade.image, Encoding::Srgb))
             .chain(optional.iter().filter_map(|(field, file)| {
                 Some((field.to_string(), file.as_deref()?, Encoding::Linear))

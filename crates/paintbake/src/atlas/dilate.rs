@@ -219,11 +219,11 @@ impl DilationPlan {
         // Each target goes to its ring's next slot, in index order, with the mask of its
         // neighbours of lower rings: for a row's interior texels from shifted slices of
         // the three rows ([`interior_sources`]), with no division of an index into a row
-        // and column per target. Together with the sweeps above this made a 2048² plan
-        // of 2.8M targets twice as fast (94-113 ms → 46-51 ms over five rounds that ran
-        // a copy of both versions in turn; their plans compared equal). Serial, like the
-        // rest of the plan: the plan cache makes plans while other atlases wait
-        // for them, and a thread inside a rayon call steals other jobs while it waits for
+        // and column per target. Together with the sweeps above this planned a 2048²
+        // pattern of 400 square blobs (2.8M targets) twice as fast (94-113 ms → 46-51 ms
+        // over five rounds that ran a copy of both versions in turn; their plans compared
+        // equal). Serial, like the rest of the plan (applying it is not): the plan cache
+        // makes plans while other atlases wait for them, and a thread inside a rayon call steals other jobs while it waits for
         // its own, which could be an atlas waiting for this very plan, on a machine of
         // three threads or more: a deadlock.
         let mut targets = vec![0u32; total as usize];
@@ -339,6 +339,7 @@ fn interior_sources(up: &[u16], row: &[u16], down: &[u16], masks: &mut [u8]) {
             | below(dr, 7);
     }
 }
+
 /// The mask of texel (`x`, `y`)'s neighbours of rings below `own`, for a texel on the
 /// atlas's border, where some neighbours do not exist.
 fn edge_sources(ring: &[u16], width: usize, height: usize, x: usize, y: usize, own: u16) -> u8 {

@@ -146,11 +146,9 @@ impl VisibilityCache {
 /// ([`crate::limits::BakeSize`]) counts the images of this many.
 pub const MAX_BATCH: usize = 4;
 
-/// The most bytes of first-hit buffers
-/// ([`crate::visibility::BYTES_PER_VIEW_PIXEL`]) that the paintings prepared together may
-/// hold; beyond it they are
-/// prepared and added one at a time, so that a batch of huge paintings costs no more
-/// memory than one.
+/// The most bytes of first-hit buffers ([`BYTES_PER_VIEW_PIXEL`]) that the paintings
+/// prepared together may hold; beyond it they are prepared and added one at a time, so
+/// that a batch of huge paintings costs no more memory than one.
 pub const PREPARED_BYTES: usize = 128 << 20;
 
 /// The loaded paintings of a batch in groups prepared and added together

@@ -436,8 +436,8 @@ pub const BYTES_PER_VIEW_PIXEL: usize = 16;
 /// on this project's virtual machines, where first touches of fresh memory cost about a
 /// second per gigabyte, time as well as memory.
 pub struct HitBuffer {
-    pub width: u32,
-    pub height: u32,
+    width: u32,
+    height: u32,
     hits: Vec<PixelHit>,
 }
 
