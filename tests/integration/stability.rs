@@ -349,7 +349,7 @@ fn bake_and_measure(scene: &Path) -> Measured {
     let res = outcome.baked().resolution;
     let (mut count, mut covered, mut max_error) = (0, 0, 0f32);
     for (t, a) in outcome.texels().texels.iter().zip(&admitted) {
-        let at = (t.y * res + t.x) as usize;
+        let at = t.atlas_index(res);
         if *a {
             count += 1;
             covered += outcome.baked().covered[at] as usize;
@@ -435,7 +435,7 @@ fn grazing_weights_fade_smoothly_without_acne() {
             }
             let alpha = Vec3::Z.dot((eye - p).normalize()).clamp(-1.0, 1.0).acos();
             let expected = (1.0 - alpha / max_angle).max(0.0);
-            let w = bake.weight(t.x, t.y);
+            let w = bake.weight(t.x.into(), t.y.into());
             deviation = deviation.max((w - expected).abs());
             if expected > 1e-3 && w == 0.0 {
                 acne += 1;
@@ -488,7 +488,7 @@ fn grazing_sphere_rim_has_no_acne() {
             .dot((eye - t.position).normalize())
             .clamp(-1.0, 1.0)
             .acos();
-        let w = bake.weight(t.x, t.y);
+        let w = bake.weight(t.x.into(), t.y.into());
         if w == 0.0 && alpha < max_angle {
             let degrees = alpha.to_degrees();
             worst_missing = Some(worst_missing.map_or(degrees, |m| m.min(degrees)));
@@ -565,7 +565,7 @@ fn thin_walls_do_not_leak() {
             let (mut leak, mut front, mut front_total) = (0, 0, 0);
             for t in &bake.texels.texels {
                 let back = t.position.z < -gap * 0.5;
-                let w = bake.weight(t.x, t.y);
+                let w = bake.weight(t.x.into(), t.y.into());
                 if back {
                     leak += (w > 0.0) as usize;
                 } else if t.interior {
@@ -638,10 +638,10 @@ fn occluding_silhouettes_do_not_bleed() {
     let (mut plane_error, mut plane_texels, mut bled) = (0f32, 0, 0);
     let (mut box_error, mut box_texels) = (0f32, 0);
     for t in bake.texels.texels.iter().filter(|t| t.interior) {
-        if !bake.covered(t.x, t.y) {
+        if !bake.covered(t.x.into(), t.y.into()) {
             continue;
         }
-        let got = bake.lit(t.x, t.y);
+        let got = bake.lit(t.x.into(), t.y.into());
         if t.position.z.abs() < 1e-5 {
             let error = max_channel(got - truth(t.position));
             plane_error = plane_error.max(error);

@@ -285,7 +285,7 @@ fn an_artist_paints_the_templates_and_the_bake_covers_the_vase() {
         if !e {
             continue;
         }
-        let is_covered = outcome.baked().covered[(t.y * res + t.x) as usize];
+        let is_covered = outcome.baked().covered[t.atlas_index(res)];
         seen += area;
         covered += area * is_covered as u8 as f64;
         // Body surface that a handle hides from the side it is on: a ray from the point
@@ -814,7 +814,7 @@ fn visible_coverage(g: &Geometry, outcome: &paintbake::pipeline::Outcome) -> f64
         if t.interior && e {
             let a = texel_area(g, t.triangle, res);
             seen += a;
-            if outcome.baked().covered[(t.y * res + t.x) as usize] {
+            if outcome.baked().covered[t.atlas_index(res)] {
                 covered += a;
             }
         }

@@ -111,7 +111,7 @@ pub fn measure_where(
     let covered: Vec<&crate::atlas::Texel> = chosen
         .iter()
         .copied()
-        .filter(|t| baked.covered[(t.y * res + t.x) as usize])
+        .filter(|t| baked.covered[t.atlas_index(res)])
         .collect();
     Accuracy {
         levels: level_accuracy(baked, &covered, truth),
@@ -134,7 +134,7 @@ fn level_accuracy(
             let mut errors: Vec<(f64, f64)> = texels
                 .par_iter()
                 .map(|t| {
-                    let got = level.texels.get((t.y * res + t.x) as usize);
+                    let got = level.texels.get(t.atlas_index(res));
                     let d = got - truth(t.position, level.shade);
                     (
                         d.length_squared() as f64 / 3.0,
@@ -180,7 +180,7 @@ pub fn measure_with_seen(
     let covered: Vec<&crate::atlas::Texel> = texels
         .texels
         .iter()
-        .filter(|t| t.interior && baked.covered[(t.y * res + t.x) as usize])
+        .filter(|t| t.interior && baked.covered[t.atlas_index(res)])
         .collect();
     let levels = level_accuracy(baked, &covered, truth);
 
@@ -191,7 +191,7 @@ pub fn measure_with_seen(
             for (t, s) in texels.texels.iter().zip(seen) {
                 if t.interior && *s {
                     count += 1;
-                    covered += baked.covered[(t.y * res + t.x) as usize] as usize;
+                    covered += baked.covered[t.atlas_index(res)] as usize;
                 }
             }
             (count, covered)

@@ -141,7 +141,7 @@ pub struct MaterialBake {
     pub triangles: AtlasTriangles,
     pub baked: Baked,
     /// The texel geometry of the bake, made again when asked for ([`Self::texels`]). It is
-    /// the largest thing a bake makes besides its atlases (36 bytes per surface texel, 1.8
+    /// the largest thing a bake makes besides its atlases (32 bytes per surface texel, 1.6
     /// GiB at 8192²) and nothing after the bake needs it, so the bake drops it before the
     /// export instead of holding it to the end; rasterising is deterministic, so the
     /// texels made again are the ones the bake used.

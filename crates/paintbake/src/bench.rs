@@ -492,7 +492,7 @@ fn blender_peer(
         stats: Default::default(),
     };
     let texels = material.texels(&outcome.geometry);
-    let at = |t: &crate::atlas::Texel| (t.y * resolution + t.x) as usize;
+    let at = |t: &crate::atlas::Texel| t.atlas_index(resolution);
     let common: Vec<bool> = texels
         .texels
         .iter()

@@ -185,7 +185,7 @@ mod tests {
         let slope = rise * 0.8;
         let expected = Vec3::new(-slope, 0.0, 1.0).normalize();
         for texel in texels.texels.iter().filter(|t| t.interior) {
-            let rgb = normals[(texel.y * res + texel.x) as usize].truncate();
+            let rgb = normals[texel.atlas_index(res)].truncate();
             let frame = decoding_frame(
                 &geometry,
                 texel.triangle,
@@ -209,7 +209,7 @@ mod tests {
         let texels = TexelGeometry::rasterize(&geometry, res);
         let normals = normal_map(&geometry, &texels, &vec![0.7; (res * res) as usize], 0.5);
         for texel in &texels.texels {
-            let rgb = normals[(texel.y * res + texel.x) as usize].truncate();
+            let rgb = normals[texel.atlas_index(res)].truncate();
             assert!((rgb - FLAT.truncate()).length() < 1e-5, "{rgb}");
         }
     }

@@ -16,8 +16,11 @@ use crate::mesh::{Mesh, WorldGeometry};
 /// One atlas texel with its surface point.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Texel {
-    pub x: u32,
-    pub y: u32,
+    /// The texel's column and row in the atlas: 16 bits, since atlases are at most
+    /// [`crate::scene::MAX_RESOLUTION`] wide, so that a texel is 32 bytes, not 36 (0.2 GiB
+    /// of the 8192² scale bake's peak).
+    pub x: u16,
+    pub y: u16,
     pub triangle: u32,
     /// Barycentric weights of vertices 1 and 2 (vertex 0 gets `1 - b.x - b.y`).
     pub bary: Vec2,
@@ -26,10 +29,18 @@ pub struct Texel {
     pub interior: bool,
 }
 
+const _: () = assert!(crate::scene::MAX_RESOLUTION <= 1 << 16);
+
 impl Texel {
+    /// Where the texel sits in a `resolution`² atlas: `y × resolution + x`.
+    #[inline]
+    pub fn atlas_index(&self, resolution: u32) -> usize {
+        self.y as usize * resolution as usize + self.x as usize
+    }
+
     /// The unit interpolated shading normal at the texel, computed from its triangle and
     /// barycentrics as its position was. Only the normal map asks for it, so it is not
-    /// stored: 36 bytes a texel instead of 48 (0.6 GiB of the 8192² scale bake's peak).
+    /// stored (12 bytes a texel, 0.6 GiB of the 8192² scale bake's peak).
     pub fn normal(&self, geometry: &WorldGeometry) -> Vec3 {
         shading_normal(geometry, self.triangle, self.bary)
     }
@@ -229,8 +240,8 @@ impl TexelGeometry {
 
     /// The texels of atlas rows `top..bottom`: a run, since texels are in row-major order.
     pub fn rows(&self, top: u32, bottom: u32) -> std::ops::Range<usize> {
-        let start = self.texels.partition_point(|t| t.y < top);
-        let end = start + self.texels[start..].partition_point(|t| t.y < bottom);
+        let start = self.texels.partition_point(|t| u32::from(t.y) < top);
+        let end = start + self.texels[start..].partition_point(|t| u32::from(t.y) < bottom);
         start..end
     }
 
@@ -244,7 +255,7 @@ impl TexelGeometry {
         range
             .clone()
             .zip(&self.texels[range])
-            .map(move |(i, t)| (i, t, (t.y - top) as usize * width + t.x as usize))
+            .map(move |(i, t)| (i, t, (u32::from(t.y) - top) as usize * width + t.x as usize))
     }
 
     /// The texel at an atlas position, if any.
@@ -358,8 +369,9 @@ fn rasterize_band(
     let mut texels = Vec::with_capacity(claims.iter().filter(|c| c.is_some()).count());
     for (i, claim) in claims.iter().enumerate() {
         let Some(claim) = claim else { continue };
-        let x = (i % width) as u32;
-        let y = y0 + (i / width) as u32;
+        // Both below the resolution, so below 2¹⁶ (see `Texel::x`).
+        let x = (i % width) as u16;
+        let y = (y0 as usize + i / width) as u16;
         texels.push(Texel {
             x,
             y,
@@ -458,6 +470,34 @@ pub fn closest_point_barycentric(p: Vec2, a: Vec2, b: Vec2, c: Vec2) -> (Vec2, V
 mod tests {
     use super::*;
     use crate::mesh::Mesh;
+
+    /// The texel geometry is the largest thing of a bake besides its sums, and the memory
+    /// estimate counts it at this size ([`crate::limits::BakeSize`]).
+    #[test]
+    fn a_texel_is_32_bytes() {
+        assert_eq!(std::mem::size_of::<Texel>(), 32);
+    }
+
+    /// Texels sit at their column and row: the last column and row of the largest atlas
+    /// fit the 16-bit coordinates.
+    #[test]
+    fn atlas_index_is_row_major() {
+        let texel = |x: u16, y: u16| Texel {
+            x,
+            y,
+            triangle: 0,
+            bary: Vec2::ZERO,
+            position: Vec3::ZERO,
+            interior: true,
+        };
+        let max = crate::scene::MAX_RESOLUTION;
+        let last = (max - 1) as u16;
+        assert_eq!(texel(3, 2).atlas_index(10), 23);
+        assert_eq!(
+            texel(last, last).atlas_index(max),
+            max as usize * max as usize - 1
+        );
+    }
 
     fn quad(uv_scale: f32) -> WorldGeometry {
         let positions = vec![

@@ -214,7 +214,7 @@ pub fn coverage(
     let target = surface.subset(
         |i| {
             let t = &surface.samples.texels[i];
-            surface.exterior[i] && counts[(t.y * resolution + t.x) as usize] == 0
+            surface.exterior[i] && counts[t.atlas_index(resolution)] == 0
         },
         options.sample_limit,
     );
