@@ -131,6 +131,11 @@ impl TexelGeometry {
             geometry.positions.len(),
             "atlas UVs must be assigned first"
         );
+        // Scenes and the command line refuse larger atlases before any bake begins.
+        assert!(
+            resolution <= crate::scene::MAX_RESOLUTION,
+            "texel coordinates are 16 bits"
+        );
         let scale = resolution as f32;
         let bands = resolution.div_ceil(BAND_ROWS) as usize;
         let mut binned: Vec<Vec<(u32, Vec2)>> = vec![Vec::new(); bands];
