@@ -83,19 +83,20 @@ pub(super) fn view_atlas(
     // The levels' automatic mip levels are weighted by the mask, so they are made once
     // it is, and each level is held as asked as soon as they are.
     let res = resolution as u32;
+    // The mip levels' plans, shared by both sides (a cache serves concurrent requests)
+    // and dropped with the view painting's atlases made.
+    let mip_plans = PlanCache::default();
     let (mask_mips, levels) = rayon::join(
         || {
-            let plans = PlanCache::default();
             automatic_levels(
                 &mask,
                 finish.surface,
                 res,
                 finish.first_hand_painted,
-                &plans,
+                &mip_plans,
             )
         },
         || {
-            let view_plans = PlanCache::default();
             levels
                 .into_iter()
                 .map(|(shade, texels)| {
@@ -106,7 +107,7 @@ pub(super) fn view_atlas(
                         res,
                         finish.first_hand_painted,
                         finish.compact,
-                        &view_plans,
+                        &mip_plans,
                     )
                 })
                 .collect()
