@@ -121,19 +121,53 @@ pub fn render_hits_srgb8(
     colour: &(dyn Fn(Vec3, Vec3) -> Vec3 + Sync),
     background: Vec3,
 ) -> Vec<u8> {
+    let [rgb] = render_hits_srgb8_each(hits, view, &|p, n| [colour(p, n)], background);
+    rgb
+}
+
+/// [`render_hits_srgb8`] for `N` colourings of the same hits at once, from one call of
+/// `colours(position, normal)` per pixel: a painting's shade values share whatever their
+/// colours have in common (the demo's procedural colour is evaluated once for all three).
+pub fn render_hits_srgb8_each<const N: usize>(
+    hits: &[PixelHit],
+    view: &View,
+    colours: &(dyn Fn(Vec3, Vec3) -> [Vec3; N] + Sync),
+    background: Vec3,
+) -> [Vec<u8>; N] {
     debug_assert_eq!(hits.len(), view.width as usize * view.height as usize);
     let srgb = crate::imaging::Srgb8Encoder::new();
-    let mut rgb = vec![0u8; hits.len() * 3];
     let width = view.width.max(1) as usize;
-    rgb.par_chunks_mut(width * 3)
+    let mut images: [Vec<u8>; N] = std::array::from_fn(|_| vec![0u8; hits.len() * 3]);
+    // Each row of hits gets its row of every image, so that rows are coloured in parallel.
+    let mut row_chunks = images.each_mut().map(|image| image.chunks_mut(width * 3));
+    let rows: Vec<[&mut [u8]; N]> = hits
+        .chunks(width)
+        .map(|_| {
+            row_chunks
+                .each_mut()
+                .map(|chunks| chunks.next().expect("a row per row of hits"))
+        })
+        .collect();
+    rows.into_par_iter()
         .zip(hits.par_chunks(width))
-        .for_each(|(row, hits)| {
-            for (out, hit) in row.chunks_exact_mut(3).zip(hits) {
-                let c = hit.colour(colour, background);
-                out.copy_from_slice(&[srgb.encode(c.x), srgb.encode(c.y), srgb.encode(c.z)]);
+        .for_each(|(mut rows, hits)| {
+            for (x, hit) in hits.iter().enumerate() {
+                let colours = match *hit {
+                    PixelHit::Surface {
+                        position, normal, ..
+                    } => colours(position, normal),
+                    PixelHit::Background => [background; N],
+                };
+                for (row, c) in rows.iter_mut().zip(colours) {
+                    row[3 * x..3 * x + 3].copy_from_slice(&[
+                        srgb.encode(c.x),
+                        srgb.encode(c.y),
+                        srgb.encode(c.z),
+                    ]);
+                }
             }
         });
-    rgb
+    images
 }
 
 /// The barycentric weights of `p` (on the plane of triangle `tri`) for its three
@@ -559,4 +593,34 @@ pub fn choose_lighting(
         lighting.ambient = ambient;
     }
     lighting
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::demo::{demo_views, surface_colour, surface_colours, vase_mesh, SHADES};
+
+    #[test]
+    fn colourings_rendered_together_are_the_bytes_of_each_rendered_alone() {
+        // A view with background and surface, small and not square-aligned to the rows.
+        let geometry = vase_mesh(24).world();
+        let bvh = SceneBvh::build(&geometry, crate::visibility::BvhPreset::FastestBuild);
+        let view = demo_views()[0].view(37);
+        let hits = view_hits(&bvh, &geometry, &view);
+        assert!(hits.iter().any(|h| matches!(h, PixelHit::Background)));
+        assert!(hits.iter().any(|h| matches!(h, PixelHit::Surface { .. })));
+        let background = Vec3::splat(0.18);
+        let together =
+            render_hits_srgb8_each(&hits, &view, &|p, _| surface_colours(p), background);
+        let srgb = crate::imaging::Srgb8Encoder::new();
+        for (image, &shade) in together.iter().zip(&SHADES) {
+            let alone = render_hits(&hits, &view, &|p, _| surface_colour(p, shade), background);
+            let expected: Vec<u8> = alone
+                .pixels
+                .iter()
+                .flat_map(|c| [srgb.encode(c.x), srgb.encode(c.y), srgb.encode(c.z)])
+                .collect();
+            assert_eq!(image, &expected, "shade {shade}");
+        }
+    }
 }

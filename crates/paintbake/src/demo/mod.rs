@@ -24,7 +24,9 @@ pub use lathe::{
 };
 pub use scene::{write_demo, write_demo_into, write_painted_scene};
 pub use shapes::{approximate_area, axis_views, uv_sphere};
-pub use truth::{far_colour, lit_colour, pattern_colour, pattern_mask, surface_colour};
+pub use truth::{
+    far_colour, lit_colour, pattern_colour, pattern_mask, surface_colour, surface_colours,
+};
 pub use vase::vase_mesh;
 
 use glam::Vec3;

@@ -11,7 +11,7 @@ use crate::error::Result;
 use crate::export::{PngCompression, encode_png_grey_with, encode_png_rgb8_with, mesh_glb};
 use crate::io::write_all_atomic;
 use crate::mesh::Mesh;
-use crate::render::{render_hits, render_hits_srgb8, view_hits};
+use crate::render::{render_hits, render_hits_srgb8_each, view_hits};
 use crate::scene::{
     AtlasSection, MipSpec, PaintingKind, PaintingSpec, SceneFile, ShadeSpec, ShadingSection,
     UvSource,
@@ -99,15 +99,12 @@ fn painted_scene_files(
             // One cast of the view's rays serves every shade value (and the far level's
             // rays are cast once at its own size): the rays were 40% of the demo's time.
             let hits = view_hits(&bvh, &geometry, &view);
+            let rendered =
+                render_hits_srgb8_each(&hits, &view, &|p, _| surface_colours(p), Vec3::splat(0.18));
             let mut images = SHADES
                 .iter()
-                .map(|&shade| {
-                    let rgb = render_hits_srgb8(
-                        &hits,
-                        &view,
-                        &|p, _| surface_colour(p, shade),
-                        Vec3::splat(0.18),
-                    );
+                .zip(rendered)
+                .map(|(&shade, rgb)| {
                     let png = encode_png_rgb8_with(&rgb, size, size, PngCompression::Fast)?;
                     Ok((format!("{}_{}.png", v.name, shade_label(shade)), png))
                 })
@@ -121,13 +118,13 @@ fn painted_scene_files(
                     ..view
                 };
                 let far_hits = view_hits(&bvh, &geometry, &far_view);
-                for &shade in &SHADES {
-                    let rgb = render_hits_srgb8(
-                        &far_hits,
-                        &far_view,
-                        &|p, _| far_colour(p, shade),
-                        Vec3::splat(0.18),
-                    );
+                let rendered = render_hits_srgb8_each(
+                    &far_hits,
+                    &far_view,
+                    &|p, _| SHADES.map(|shade| far_colour(p, shade)),
+                    Vec3::splat(0.18),
+                );
+                for (&shade, rgb) in SHADES.iter().zip(rendered) {
                     let png = encode_png_rgb8_with(&rgb, far, far, PngCompression::Fast)?;
                     images.push((format!("{}_{}_far.png", v.name, shade_label(shade)), png));
                 }
@@ -232,14 +229,15 @@ fn side_pattern_painting(
         format!("{}_mask.png", v.name),
         encode_png_grey_with(&grey, size, size, PngCompression::Fast)?,
     )];
+    let values = [0.0, 1.0];
+    let rendered = render_hits_srgb8_each(
+        &hits,
+        &view,
+        &|_, _| values.map(pattern_colour),
+        Vec3::splat(0.18),
+    );
     let mut shades = Vec::new();
-    for shade in [0.0, 1.0] {
-        let rgb = render_hits_srgb8(
-            &hits,
-            &view,
-            &|_, _| pattern_colour(shade),
-            Vec3::splat(0.18),
-        );
+    for (shade, rgb) in values.into_iter().zip(rendered) {
         let file = format!("{}_{}.png", v.name, shade_label(shade));
         files.push((
             file.clone(),

@@ -7,8 +7,8 @@ use glam::Vec3;
 
 use super::*;
 
-/// detail down to [`DETAIL_PERIOD`].
 /// The procedural lit colour at a surface point, linear RGB in [0,1]: smooth bands with
+/// detail down to [`DETAIL_PERIOD`].
 pub fn lit_colour(p: Vec3) -> Vec3 {
     let k = TAU / DETAIL_PERIOD;
     let fine = (k * p.x).sin() * (k * p.y).sin() * (k * p.z).cos();
@@ -23,7 +23,19 @@ pub fn lit_colour(p: Vec3) -> Vec3 {
 /// The procedural surface colour at shade value `shade` (the demo's paintings at 0, 0.5
 /// and 1 are this at those values): dark is a cool, deep version of the lit colour.
 pub fn surface_colour(p: Vec3, shade: f32) -> Vec3 {
+    shaded_colour(lit_colour(p), shade)
+}
+
+/// [`surface_colour`] at every one of the demo's [`SHADES`], from one evaluation of the
+/// lit colour: the paintings of a view are rendered together, and their trigonometry was
+/// most of the time spent writing the demo scene.
+pub fn surface_colours(p: Vec3) -> [Vec3; SHADES.len()] {
     let lit = lit_colour(p);
+    SHADES.map(|shade| shaded_colour(lit, shade))
+}
+
+/// The surface colour at shade value `shade` of a point whose lit colour is `lit`.
+fn shaded_colour(lit: Vec3, shade: f32) -> Vec3 {
     let dark = lit * 0.12 + Vec3::new(0.01, 0.012, 0.04);
     let half = lit * 0.45 + Vec3::new(0.02, 0.015, 0.03);
     if shade <= 0.5 {
@@ -57,4 +69,26 @@ pub fn pattern_mask(p: Vec3) -> f32 {
 /// The side pattern's colour at shade value `shade`: gold.
 pub fn pattern_colour(shade: f32) -> Vec3 {
     Vec3::new(0.10, 0.07, 0.01).lerp(Vec3::new(0.95, 0.72, 0.12), shade.clamp(0.0, 1.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_colours_of_every_shade_are_each_shades_colour_bit_for_bit() {
+        // The demo's paintings are rendered through `surface_colours`, the accuracy tests
+        // compare with `surface_colour`: they must be the same truth, to the bit.
+        for i in 0..500 {
+            let t = i as f32;
+            let p = Vec3::new((t * 0.37).sin(), t * 0.0031 - 0.4, (t * 0.91).cos() * 0.7);
+            for (colour, &shade) in surface_colours(p).iter().zip(&SHADES) {
+                assert_eq!(
+                    colour.to_array().map(f32::to_bits),
+                    surface_colour(p, shade).to_array().map(f32::to_bits),
+                    "{p} at shade {shade}"
+                );
+            }
+        }
+    }
 }
