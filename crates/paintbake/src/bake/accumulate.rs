@@ -64,6 +64,11 @@ impl Layout {
 /// and that a run's texels and sums stay in cache while its painting passes over them.
 pub(super) const RUN_TEXELS: usize = 2048;
 
+/// The largest atlas (texels) whose view paintings are finished alongside its shade
+/// levels ([`Accumulator::finish`]): 4096², where a view painting's float atlases and
+/// their mip levels are about 0.5 GiB.
+pub(super) const OVERLAPPED_FINISH_TEXELS: usize = 4096 * 4096;
+
 /// One atlas's running sums: per surface point (texels, then their instance copies)
 /// Σ m_j × premultiplied t_j(d) per shade level (alpha: Σ m_j α_j(d)), Σ m_j, and the
 /// shininess, height and view-painting sums when the bake has them. A view painting's
@@ -405,39 +410,41 @@ impl Accumulator {
         });
         drop(std::mem::take(&mut self.weight));
         let side = resolution as usize;
+        let level_sums = std::mem::take(&mut self.sums);
         // One level after another, each filled band by band in parallel: a level's atlas
         // exists beside its sums until it is made (0.75 GiB and 0.8 GiB at 8192²), so
         // levels made two at a time were the 8192² bake's peak. They share one dilation
         // plan, which the first makes while the others would have waited for it anyway;
         // their automatic mip levels share another (one coverage weighs them all).
-        let mip_plans = PlanCache::default();
-        let levels = layout
-            .levels
-            .iter()
-            .zip(std::mem::take(&mut self.sums))
-            .map(|(&shade, sums)| {
-                // The level's sums are dropped as soon as its atlas exists.
-                let atlas = filled_atlas_from(
-                    &index,
-                    side,
-                    &sums,
-                    Vec3::splat(0.5),
-                    |sum: &Vec4| (sum.w > options.min_weight).then(|| sum.truncate() / sum.w),
-                    &plans,
-                );
-                drop(sums);
-                finished_colour(
-                    shade,
-                    atlas,
-                    &covered,
-                    resolution,
-                    first_hand_painted,
-                    options.compact_colour,
-                    &mip_plans,
-                )
-            })
-            .collect();
-        drop(mip_plans);
+        let finish_levels = || {
+            let mip_plans = PlanCache::default();
+            layout
+                .levels
+                .iter()
+                .zip(level_sums)
+                .map(|(&shade, sums)| {
+                    // The level's sums are dropped as soon as its atlas exists.
+                    let atlas = filled_atlas_from(
+                        &index,
+                        side,
+                        &sums,
+                        Vec3::splat(0.5),
+                        |sum: &Vec4| (sum.w > options.min_weight).then(|| sum.truncate() / sum.w),
+                        &plans,
+                    );
+                    drop(sums);
+                    finished_colour(
+                        shade,
+                        atlas,
+                        &covered,
+                        resolution,
+                        first_hand_painted,
+                        options.compact_colour,
+                        &mip_plans,
+                    )
+                })
+                .collect::<Vec<_>>()
+        };
 
         // Each view painting's sums are dropped as soon as its atlases are made.
         let view_sums: Vec<(SparseSums<f32>, Vec<SparseSums<Vec4>>)> =
@@ -457,10 +464,23 @@ impl Accumulator {
             first_hand_painted,
             compact: options.compact_colour,
         };
-        let views = jobs
-            .into_par_iter()
-            .map(|(p, (masks, values))| view_atlas(p, &index, side, masks, values, &finish, &plans))
-            .collect();
+        let finish_views = || {
+            jobs.into_par_iter()
+                .map(|(p, (masks, values))| {
+                    view_atlas(p, &index, side, masks, values, &finish, &plans)
+                })
+                .collect::<Vec<_>>()
+        };
+        // Both finishes spend much of their time making dilation plans, each on one thread,
+        // so side by side they keep both cores busy. The view paintings' atlases then exist
+        // beside the levels' sums and atlases, which only small atlases can afford: at
+        // 8192² that would be the bake's peak.
+        let (levels, views) = if size <= OVERLAPPED_FINISH_TEXELS {
+            rayon::join(finish_levels, finish_views)
+        } else {
+            let levels = finish_levels();
+            (levels, finish_views())
+        };
 
         let surface_texels = covered_count + uncovered;
         Baked {
