@@ -598,7 +598,7 @@ pub fn choose_lighting(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::demo::{demo_views, surface_colour, surface_colours, vase_mesh, SHADES};
+    use crate::demo::{SHADES, demo_views, surface_colour, surface_colours, vase_mesh};
 
     #[test]
     fn colourings_rendered_together_are_the_bytes_of_each_rendered_alone() {
@@ -610,8 +610,7 @@ mod tests {
         assert!(hits.iter().any(|h| matches!(h, PixelHit::Background)));
         assert!(hits.iter().any(|h| matches!(h, PixelHit::Surface { .. })));
         let background = Vec3::splat(0.18);
-        let together =
-            render_hits_srgb8_each(&hits, &view, &|p, _| surface_colours(p), background);
+        let together = render_hits_srgb8_each(&hits, &view, &|p, _| surface_colours(p), background);
         let srgb = crate::imaging::Srgb8Encoder::new();
         for (image, &shade) in together.iter().zip(&SHADES) {
             let alone = render_hits(&hits, &view, &|p, _| surface_colour(p, shade), background);

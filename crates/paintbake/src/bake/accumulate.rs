@@ -177,6 +177,7 @@ impl Accumulator {
             .collect();
         let edge = options.samples_per_edge.clamp(1, 4);
         let frames = &self.frames;
+        let wide = super::tiles::wide_instructions(options.wide_instructions);
         let shared: Vec<Shared> = rules
             .iter()
             .map(|rules| Shared {
@@ -186,6 +187,7 @@ impl Accumulator {
                 edge,
                 rules,
                 options,
+                wide,
             })
             .collect();
         let mut painted = vec![0usize; batch.len()];
@@ -532,6 +534,8 @@ struct Shared<'a> {
     edge: u32,
     rules: &'a [LevelRule],
     options: &'a BakeOptions,
+    /// [`super::tiles::wide_instructions`], asked once per batch of paintings.
+    wide: bool,
 }
 
 impl Shared<'_> {
@@ -548,6 +552,7 @@ impl Shared<'_> {
             max_angle: self.options.max_angle_deg.to_radians(),
             min_weight: self.options.min_weight,
             default_shininess: self.options.shininess / 255.0,
+            wide: self.wide,
         }
     }
 }

@@ -43,6 +43,10 @@ pub struct BakeOptions {
     /// instead of 5.0 GiB at the export. The command line's `bake` sets it unless an
     /// output needs floats (`--exr`, `--ktx2`, `--mtoon`).
     pub compact_colour: bool,
+    /// Whether the resampling loops may run their build for the CPU's AVX2 and FMA
+    /// instructions where it has them (default `true`): 8% less CPU on the 2048² demo
+    /// bake, and the same sums to the bit (`bake::tiles`), which `false` lets tests check.
+    pub wide_instructions: bool,
 }
 
 impl Default for BakeOptions {
@@ -59,6 +63,7 @@ impl Default for BakeOptions {
             tile_texels: 1 << 14,
             weight_atlas: false,
             compact_colour: false,
+            wide_instructions: true,
         }
     }
 }

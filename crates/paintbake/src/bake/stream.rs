@@ -709,4 +709,53 @@ mod tests {
             same(a, b);
         }
     }
+
+    /// The tile loops' AVX2 build ([`super::super::tiles`]) makes every atlas, mip level,
+    /// view mask and weight of the portable build to the bit. On an x86-64 CPU without
+    /// AVX2 and FMA both bakes would run the portable build, so the test refuses to pass
+    /// there instead of comparing a build with itself.
+    #[test]
+    fn wide_instructions_change_no_bit() {
+        #[cfg(target_arch = "x86_64")]
+        assert!(
+            super::super::tiles::wide_instructions(true),
+            "this CPU has no AVX2 and FMA: the AVX2 build cannot be compared here"
+        );
+        let painted = Painted::new(true);
+        let bake = |wide_instructions| {
+            painted.bake_atlases(&BakeOptions {
+                weight_atlas: true,
+                wide_instructions,
+                ..Default::default()
+            })
+        };
+        let (portable, wide) = (bake(false), bake(true));
+        let bits = |levels: &[ShadeAtlas]| -> Vec<Vec<u32>> {
+            levels
+                .iter()
+                .flat_map(|level| std::iter::once(&level.texels).chain(&level.mips))
+                .map(|texels| {
+                    texels
+                        .linear()
+                        .iter()
+                        .flat_map(|t| t.to_array().map(f32::to_bits))
+                        .collect()
+                })
+                .collect()
+        };
+        let bits1 = |v: &[f32]| -> Vec<u32> { v.iter().map(|x| x.to_bits()).collect() };
+        assert!(
+            bits(&portable.levels) == bits(&wide.levels),
+            "a shade level differs"
+        );
+        assert!(portable.weight.as_deref().map(bits1) == wide.weight.as_deref().map(bits1));
+        assert_eq!(portable.covered, wide.covered);
+        let (a, b) = (&portable.views[0], &wide.views[0]);
+        assert!(bits1(&a.mask) == bits1(&b.mask), "the view mask differs");
+        assert!(bits(&a.levels) == bits(&b.levels), "a view level differs");
+        // What is compared was painted: covered texels, a view mask, automatic mip levels.
+        assert!(wide.covered.iter().filter(|&&c| c).count() > 5000);
+        assert!(b.mask.iter().any(|&m| m > 0.0));
+        assert!(!wide.levels[0].mips.is_empty());
+    }
 }

@@ -66,6 +66,8 @@ pub(super) struct TileContext<'a> {
     pub(super) max_angle: f32,
     pub(super) min_weight: f32,
     pub(super) default_shininess: f32,
+    /// Whether to run the tile loops' AVX2 build ([`wide_instructions`]).
+    pub(super) wide: bool,
 }
 
 /// Resamples one view-dependent painting over one run: per texel the mask weight
@@ -74,6 +76,23 @@ pub(super) struct TileContext<'a> {
 /// returns the texels it covers. A texel's sums are added up here and stored once, so
 /// that a texel the painting leaves at zero allocates none of the sparse sums.
 pub(super) fn view_tile(
+    painting: &Prepared,
+    tile: &TileContext,
+    mask_out: &mut SparseRun<f32>,
+    values_out: &mut [SparseRun<Vec4>],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if tile.wide {
+        // SAFETY: `wide` is set only where the CPU has AVX2 and FMA (`wide_instructions`),
+        // every feature `avx2::view_tile` is compiled for.
+        return unsafe { avx2::view_tile(painting, tile, mask_out, values_out) };
+    }
+    view_tile_portable(painting, tile, mask_out, values_out)
+}
+
+/// [`view_tile`]'s body, inlined into its portable and its AVX2 build.
+#[inline(always)]
+fn view_tile_portable(
     painting: &Prepared,
     tile: &TileContext,
     mask_out: &mut SparseRun<f32>,
@@ -138,6 +157,25 @@ pub(super) fn base_tile(
     shininess: Option<&mut [Vec2]>,
     height: Option<&mut [Vec2]>,
 ) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if tile.wide {
+        // SAFETY: `wide` is set only where the CPU has AVX2 and FMA (`wide_instructions`),
+        // every feature `avx2::base_tile` is compiled for.
+        return unsafe { avx2::base_tile(painting, tile, sums, weight, shininess, height) };
+    }
+    base_tile_portable(painting, tile, sums, weight, shininess, height)
+}
+
+/// [`base_tile`]'s body, inlined into its portable and its AVX2 build.
+#[inline(always)]
+fn base_tile_portable(
+    painting: &Prepared,
+    tile: &TileContext,
+    sums: &mut [&mut [Vec4]],
+    weight: &mut [f32],
+    shininess: Option<&mut [Vec2]>,
+    height: Option<&mut [Vec2]>,
+) -> usize {
     let per = tile.per_texel;
     let inv = 1.0 / per as f32;
     let mut shininess = shininess;
@@ -194,4 +232,57 @@ pub(super) fn base_tile(
         painted_texels += painted as usize;
     }
     painted_texels
+}
+
+/// Whether the tile loops may run their AVX2 build here: `allowed`
+/// ([`super::BakeOptions::wide_instructions`]) and a CPU with AVX2 and FMA.
+pub(super) fn wide_instructions(allowed: bool) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        allowed
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = allowed;
+        false
+    }
+}
+
+/// The tile loops compiled for AVX2 and FMA (x86-64 CPUs since 2013; the release build
+/// itself targets every x86-64). Their bodies are the portable ones, inlined: the same
+/// operations in the same order, in VEX-encoded code with three-operand instructions and
+/// fewer register moves, and the same sums to the bit. The compiler never fuses a multiply
+/// and an add on its own (Rust allows no such contraction), and the vectorised loops it
+/// may make do not reorder float sums, so the instruction set cannot change a result;
+/// `bake::stream`'s test `wide_instructions_change_no_bit` holds the two builds to that.
+/// Measured on the 2048² demo bake, five alternating runs: 8% less CPU in the bake stage
+/// (4.18 → 3.84 core-seconds, median); a whole build for this CPU (`target-cpu=native`)
+/// gained about the same.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::*;
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn base_tile(
+        painting: &Prepared,
+        tile: &TileContext,
+        sums: &mut [&mut [Vec4]],
+        weight: &mut [f32],
+        shininess: Option<&mut [Vec2]>,
+        height: Option<&mut [Vec2]>,
+    ) -> usize {
+        base_tile_portable(painting, tile, sums, weight, shininess, height)
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn view_tile(
+        painting: &Prepared,
+        tile: &TileContext,
+        mask_out: &mut SparseRun<f32>,
+        values_out: &mut [SparseRun<Vec4>],
+    ) -> usize {
+        view_tile_portable(painting, tile, mask_out, values_out)
+    }
 }
