@@ -54,7 +54,16 @@ fn bench_writes_a_row_per_variant_and_a_chart() {
     assert_eq!(rows.len(), 8, "{text}");
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    // Each row says which build of the resampling loops it timed: the AVX2 one where the
+    // CPU has AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    let wide =
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
+    #[cfg(not(target_arch = "x86_64"))]
+    let wide = false;
+    let instructions = if wide { "avx2+fma" } else { "portable" };
     for row in &rows {
+        assert_eq!(row[column("tile_instructions")], instructions, "{row:?}");
         let bake: f64 = row[column("bake_s")].parse().unwrap();
         let baseline: f64 = row[column("baseline_s")].parse().unwrap();
         let ratio: f64 = row[column("bake_over_baseline")].parse().unwrap();

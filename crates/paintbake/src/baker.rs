@@ -213,6 +213,11 @@ impl BakeOutput {
             }
         }
         total.rays_cast = self.rays_cast;
+        // Every material's bake asks the same CPU with the same options.
+        total.tile_instructions = self
+            .materials
+            .first()
+            .map_or("", |m| m.baked.stats.tile_instructions);
         total.coverage = if total.surface_texels > 0 {
             total.covered_texels as f64 / total.surface_texels as f64
         } else {

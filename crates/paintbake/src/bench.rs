@@ -223,6 +223,8 @@ pub struct BenchRun {
     pub cpu_bake_over_baseline: f64,
     /// Bake-stage core-nanoseconds per surface texel per painting.
     pub core_ns_per_texel_painting: f64,
+    /// The build of the resampling loops that ran ([`crate::bake::BakeStats::tile_instructions`]).
+    pub tile_instructions: &'static str,
     /// The peer's run beside this one (default settings only, when a peer is asked for).
     pub peer: Option<PeerRun>,
     /// Accuracy against the demo's procedural truth (demo scene only).
@@ -319,6 +321,7 @@ pub fn run(
             baseline_cpu_seconds: baseline_cpu,
             cpu_bake_over_baseline: bake_cpu / baseline_cpu.max(1e-9),
             core_ns_per_texel_painting: bake_cpu * 1e9 / (surface as f64 * paintings.max(1) as f64),
+            tile_instructions: outcome.report.bake.tile_instructions,
             peer,
             triangles: geometry.triangles.len(),
             surface_texels: outcome.texels().texels.len(),
@@ -730,14 +733,14 @@ pub fn visibility_name(method: VisibilityMethod) -> &'static str {
 /// The runs as CSV, one row per run (for charts and regression tracking).
 pub fn csv(runs: &[BenchRun]) -> String {
     let mut out = String::from(
-        "resolution,samples_per_texel,filter,visibility,bvh,label,triangles,surface_texels,total_s,images_s,bvh_s,rasterize_s,bake_s,export_s,rays,baseline_rays,baseline_s,bake_over_baseline,psnr_lit_db,coverage_seen_percent,peak_memory_bytes,paintings,bake_cpu_s,baseline_cpu_s,cpu_bake_over_baseline,core_ns_per_texel_painting\n",
+        "resolution,samples_per_texel,filter,visibility,bvh,label,triangles,surface_texels,total_s,images_s,bvh_s,rasterize_s,bake_s,export_s,rays,baseline_rays,baseline_s,bake_over_baseline,psnr_lit_db,coverage_seen_percent,peak_memory_bytes,paintings,bake_cpu_s,baseline_cpu_s,cpu_bake_over_baseline,core_ns_per_texel_painting,tile_instructions\n",
     );
     for r in runs {
         let t = &r.timings;
         let v = &r.variant;
         let (psnr, coverage) = accuracy_cells(r, 3, 4).unwrap_or_default();
         out += &format!(
-            "{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.6},{:.4},{},{},{},{},{:.3},{:.3},{:.4},{:.1}\n",
+            "{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{:.6},{:.4},{},{},{},{},{:.3},{:.3},{:.4},{:.1},{}\n",
             v.resolution,
             v.samples_per_texel,
             v.filter.name(),
@@ -763,7 +766,8 @@ pub fn csv(runs: &[BenchRun]) -> String {
             r.bake_cpu_seconds,
             r.baseline_cpu_seconds,
             r.cpu_bake_over_baseline,
-            r.core_ns_per_texel_painting
+            r.core_ns_per_texel_painting,
+            r.tile_instructions
         );
     }
     out

@@ -507,6 +507,7 @@ impl Accumulator {
                 overlapping_texels,
                 instance_points,
                 rays_cast: self.rays,
+                tile_instructions: super::tiles::instructions_name(options.wide_instructions),
                 paintings: self.stats,
             },
         }

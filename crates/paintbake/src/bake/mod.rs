@@ -141,6 +141,10 @@ pub struct BakeStats {
     /// Surface points on further instances of a primitive (they add to the same texels).
     pub instance_points: usize,
     pub rays_cast: u64,
+    /// Which build of the resampling loops ran: `"avx2+fma"` or `"portable"`
+    /// ([`BakeOptions::wide_instructions`]; the sums are the same either way, the time
+    /// is not, so timings from two machines say which they compare).
+    pub tile_instructions: &'static str,
     pub paintings: Vec<PaintingStats>,
 }
 

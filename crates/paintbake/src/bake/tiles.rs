@@ -250,6 +250,15 @@ pub(super) fn wide_instructions(allowed: bool) -> bool {
     }
 }
 
+/// The name of the tile loops' build that runs here with `allowed`, for reports.
+pub(super) fn instructions_name(allowed: bool) -> &'static str {
+    if wide_instructions(allowed) {
+        "avx2+fma"
+    } else {
+        "portable"
+    }
+}
+
 /// The tile loops compiled for AVX2 and FMA (x86-64 CPUs since 2013; the release build
 /// itself targets every x86-64). Their bodies are the portable ones, inlined: the same
 /// operations in the same order, in VEX-encoded code with three-operand instructions and
