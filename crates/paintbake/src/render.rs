@@ -602,7 +602,7 @@ mod tests {
 
     #[test]
     fn colourings_rendered_together_are_the_bytes_of_each_rendered_alone() {
-        // A view with background and surface, small and not square-aligned to the rows.
+        // A small view of odd size that sees both background and surface.
         let geometry = vase_mesh(24).world();
         let bvh = SceneBvh::build(&geometry, crate::visibility::BvhPreset::FastestBuild);
         let view = demo_views()[0].view(37);

@@ -259,7 +259,7 @@ pub(super) fn instructions_name(allowed: bool) -> &'static str {
     }
 }
 
-/// The tile loops compiled for AVX2 and FMA (x86-64 CPUs since 2013; the release build
+/// The tile loops compiled for AVX2 and FMA (Intel CPUs since 2013, AMD since 2015; the release build
 /// itself targets every x86-64). Their bodies are the portable ones, inlined: the same
 /// operations in the same order, in VEX-encoded code with three-operand instructions and
 /// fewer register moves, and the same sums to the bit. The compiler never fuses a multiply

@@ -27,8 +27,8 @@ pub fn surface_colour(p: Vec3, shade: f32) -> Vec3 {
 }
 
 /// [`surface_colour`] at every one of the demo's [`SHADES`], from one evaluation of the
-/// lit colour: the paintings of a view are rendered together, and their trigonometry was
-/// most of the time spent writing the demo scene.
+/// lit colour: a view's paintings are rendered together, and evaluating the lit colour
+/// once per shade value was about a third of the time spent writing the demo scene.
 pub fn surface_colours(p: Vec3) -> [Vec3; SHADES.len()] {
     let lit = lit_colour(p);
     SHADES.map(|shade| shaded_colour(lit, shade))
