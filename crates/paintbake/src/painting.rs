@@ -61,30 +61,11 @@ impl PaintingImages {
         };
         // The painting's images decode at once, being independent: a batch of fewer
         // paintings than threads (a scene's last batch, or a scene of one painting) would
-        // otherwise decode its images on one core. They are taken in the scene file's
-        // order, so the problem reported is the first one there, as when they decoded one
-        // after another.
-        let optional = [
-            ("mask", &spec.mask),
-            ("shininess", &spec.shininess),
-            ("bump", &spec.bump),
-        ];
-        let jobs: Vec<(String, &str, Encoding)> = spec
-            .shades
-            .iter()
-            .enumerate()
-            .map(|(j, shade)| (format!("shades[{j}].image"), &*shade.image, Encoding::Srgb))
-            .chain(optional.iter().filter_map(|(field, file)| {
-                Some((field.to_string(), file.as_deref()?, Encoding::Linear))
-            }))
-            .chain(
-                spec.mips
-                    .iter()
-                    .enumerate()
-                    .map(|(j, mip)| (format!("mips[{j}].image"), &*mip.image, Encoding::Srgb)),
-            )
-            .collect();
-        let decoded: Vec<Result<LinearImage>> = jobs
+        // otherwise decode its images on one core. They are taken in the order
+        // [`painting_images`] lists them, the order the header check also reports in, so
+        // the problem reported is the first one there, as when they decoded one after
+        // another.
+        let decoded: Vec<Result<LinearImage>> = painting_images(spec)
             .par_iter()
             .map(|(field, file, encoding)| read(field, file, *encoding))
             .collect();
@@ -95,8 +76,8 @@ impl PaintingImages {
             shades.push((shade.value, next()?));
         }
         let mask = spec.mask.as_ref().map(|_| next()).transpose()?;
-        let shininess = spec.shininess.as_ref().map(|_| next()).transpose()?;
         let bump = spec.bump.as_ref().map(|_| next()).transpose()?;
+        let shininess = spec.shininess.as_ref().map(|_| next()).transpose()?;
         let mut mips = Vec::with_capacity(spec.mips.len());
         for mip in &spec.mips {
             mips.push((mip.level, mip.value, next()?));
@@ -283,11 +264,26 @@ pub fn read_image_file(path: &Path) -> std::result::Result<Vec<u8>, String> {
 /// Every image a painting names, with its scene field: shades, mask, bump, shininess and
 /// hand-painted mips.
 pub fn painting_files(spec: &PaintingSpec) -> Vec<(String, &str)> {
-    let mut files: Vec<(String, &str)> = spec
+    painting_images(spec)
+        .into_iter()
+        .map(|(field, file, _)| (field, file))
+        .collect()
+}
+
+/// [`painting_files`] with how each image's 8-bit channels are read: colour for the
+/// shade images and their mip levels, data for the mask, bump and shininess.
+pub fn painting_images(spec: &PaintingSpec) -> Vec<(String, &str, Encoding)> {
+    let mut files: Vec<(String, &str, Encoding)> = spec
         .shades
         .iter()
         .enumerate()
-        .map(|(j, s)| (format!("shades[{j}].image"), s.image.as_str()))
+        .map(|(j, s)| {
+            (
+                format!("shades[{j}].image"),
+                s.image.as_str(),
+                Encoding::Srgb,
+            )
+        })
         .collect();
     for (field, file) in [
         ("mask", &spec.mask),
@@ -295,14 +291,14 @@ pub fn painting_files(spec: &PaintingSpec) -> Vec<(String, &str)> {
         ("shininess", &spec.shininess),
     ] {
         if let Some(file) = file {
-            files.push((field.to_string(), file.as_str()));
+            files.push((field.to_string(), file.as_str(), Encoding::Linear));
         }
     }
     files.extend(
         spec.mips
             .iter()
             .enumerate()
-            .map(|(j, m)| (format!("mips[{j}].image"), m.image.as_str())),
+            .map(|(j, m)| (format!("mips[{j}].image"), m.image.as_str(), Encoding::Srgb)),
     );
     files
 }

@@ -223,9 +223,9 @@ impl DilationPlan {
         // pattern of 400 square blobs (2.8M targets) twice as fast (94-113 ms → 46-51 ms
         // over five rounds that ran a copy of both versions in turn; their plans compared
         // equal). Serial, like the rest of the plan (applying it is not): the plan cache
-        // makes plans while other atlases wait for them, and a thread inside a rayon call steals other jobs while it waits for
-        // its own, which could be an atlas waiting for this very plan, on a machine of
-        // three threads or more: a deadlock.
+        // makes plans while other atlases wait for them, and a thread inside a rayon call
+        // steals other jobs while it waits for its own, which could be an atlas waiting
+        // for this very plan, on a machine of three threads or more: a deadlock.
         let mut targets = vec![0u32; total as usize];
         let mut sources = vec![0u8; total as usize];
         let mut masks = vec![0u8; width];

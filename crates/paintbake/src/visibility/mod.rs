@@ -496,11 +496,20 @@ impl PixelHit {
     /// for it, so the ray is made there rather than stored for every pixel.
     #[inline]
     fn point(self, camera: &Camera, px: u32, py: u32, width: u32, height: u32) -> Vec3 {
-        let v = (py as f32 + 0.5) / height as f32;
-        let pixel_uv = Vec2::new((px as f32 + 0.5) / width as f32, v);
-        let (origin, direction) = camera.ray(pixel_uv);
+        let (origin, direction) = camera.ray(pixel_centre(px, py, width, height));
         origin + direction * self.t
     }
+}
+
+/// The image coordinates of pixel (`px`, `py`)'s centre in a `width` × `height` buffer:
+/// one expression for the buffer's pass and the halo test's points, so that both make
+/// the very same rays.
+#[inline]
+fn pixel_centre(px: u32, py: u32, width: u32, height: u32) -> Vec2 {
+    Vec2::new(
+        (px as f32 + 0.5) / width as f32,
+        (py as f32 + 0.5) / height as f32,
+    )
 }
 
 /// The [`PixelHit`] of every pixel of `g` (background pixels get a miss).
@@ -528,7 +537,6 @@ fn pixel_hits(
         .zip(g.triangle.par_chunks(width).zip(g.t.par_chunks(width)))
         .enumerate()
         .for_each(|(py, (row, (triangles, distances)))| {
-            let v = (py as f32 + 0.5) / g.height as f32;
             for (px, (out, (&hit, &t))) in row
                 .iter_mut()
                 .zip(triangles.iter().zip(distances))
@@ -537,7 +545,7 @@ fn pixel_hits(
                 if hit == GBuffer::MISS {
                     continue;
                 }
-                let pixel_uv = Vec2::new((px as f32 + 0.5) / g.width as f32, v);
+                let pixel_uv = pixel_centre(px as u32, py as u32, g.width, g.height);
                 let (_, direction) = view.camera.ray(pixel_uv);
                 let usable = !(geometry.face_normals[hit as usize].dot(direction) >= 0.0)
                     && state.paintable(hit);
