@@ -150,6 +150,99 @@ impl Camera {
     }
 }
 
+/// `N` points as three arrays of coordinates (a struct of arrays): the form in which the
+/// compiler computes the same arithmetic for all `N` with vector instructions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lanes3<const N: usize> {
+    pub x: [f32; N],
+    pub y: [f32; N],
+    pub z: [f32; N],
+}
+
+impl<const N: usize> Lanes3<N> {
+    pub const ZERO: Self = Lanes3 {
+        x: [0.0; N],
+        y: [0.0; N],
+        z: [0.0; N],
+    };
+
+    /// Lane `i` as a vector.
+    #[inline(always)]
+    pub fn get(&self, i: usize) -> Vec3 {
+        Vec3::new(self.x[i], self.y[i], self.z[i])
+    }
+
+    /// Sets lane `i`.
+    #[inline(always)]
+    pub fn set(&mut self, i: usize, v: Vec3) {
+        (self.x[i], self.y[i], self.z[i]) = (v.x, v.y, v.z);
+    }
+}
+
+/// [`Camera::project`] and [`Camera::to_camera`] of `N` points ([`Camera::project_lanes`]).
+#[derive(Clone, Copy, Debug)]
+pub struct ProjectedLanes<const N: usize> {
+    /// Per lane [`Projected::uv`].
+    pub u: [f32; N],
+    pub v: [f32; N],
+    /// Per lane [`Projected::depth`], also where the point is behind the eye.
+    pub depth: [f32; N],
+    /// Whether the lane projects at all (`project` is `Some`); where it is not, `u` and
+    /// `v` are meaningless.
+    pub in_front: [bool; N],
+    /// Per lane [`Camera::to_camera`].
+    pub to_camera: Lanes3<N>,
+}
+
+impl Camera {
+    /// [`Camera::project`] and [`Camera::to_camera`] of `N` points at once. Each lane runs
+    /// the very operations of the two functions in their order, with the branches turned
+    /// into selections, so that a lane's results are theirs to the bit (IEEE division and
+    /// square root round a vector lane as they round a scalar) while the compiler may
+    /// compute the `N` lanes with vector instructions: the divisions and square roots of
+    /// one point wait on each other, those of eight points need not. The bake's sight
+    /// tests run on this ([`crate::visibility`]).
+    #[inline(always)]
+    pub fn project_lanes<const N: usize>(&self, p: &Lanes3<N>) -> ProjectedLanes<N> {
+        let perspective = matches!(self.projection, Projection::Perspective { .. });
+        let mut out = ProjectedLanes {
+            u: [0.0; N],
+            v: [0.0; N],
+            depth: [0.0; N],
+            in_front: [false; N],
+            to_camera: Lanes3::ZERO,
+        };
+        for i in 0..N {
+            let point = p.get(i);
+            let d = point - self.eye;
+            let depth = d.dot(self.forward);
+            let lateral = Vec2::new(d.dot(self.right), d.dot(self.true_up));
+            let plane = if perspective {
+                lateral / depth
+            } else {
+                lateral
+            };
+            let ndc = plane / self.half_extent();
+            out.u[i] = 0.5 + 0.5 * ndc.x;
+            out.v[i] = 0.5 - 0.5 * ndc.y;
+            out.depth[i] = depth;
+            // `project` refuses a perspective depth `<= 0.0`; NaN passes it, as there.
+            out.in_front[i] = !(perspective && depth <= 0.0);
+            // `normalize_or_zero`, spelled out so that its test is a selection.
+            let towards = self.eye - point;
+            let recip = 1.0 / towards.dot(towards).sqrt();
+            let unit = if recip.is_finite() && recip > 0.0 {
+                towards * recip
+            } else {
+                Vec3::ZERO
+            };
+            out.to_camera
+                .set(i, if perspective { unit } else { -self.forward });
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,5 +316,68 @@ mod tests {
             )
             .is_none()
         );
+    }
+
+    #[test]
+    fn projecting_in_lanes_is_projecting_each_point_to_the_bit() {
+        // Points all around both cameras: in front, behind, on the eye's plane and at the
+        // eye itself, where `to_camera` falls back to zero.
+        let mut seed = 12345u32;
+        let mut next = move || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1 << 24) as f32 * 8.0 - 4.0
+        };
+        for projection in [
+            Projection::Perspective { fov_y: 0.7 },
+            Projection::Orthographic { height: 2.0 },
+        ] {
+            let c = Camera::new(
+                Vec3::new(1.0, 2.0, 3.0),
+                Vec3::ZERO,
+                Vec3::Y,
+                projection,
+                0.75,
+            )
+            .unwrap();
+            let (mut behind, mut in_front) = (0, 0);
+            for batch in 0..64 {
+                let mut points = Lanes3::<8>::ZERO;
+                for i in 0..8 {
+                    let p = match (batch, i) {
+                        (0, 0) => c.eye,
+                        (0, 1) => c.eye + c.right,
+                        _ => Vec3::new(next(), next(), next()),
+                    };
+                    points.set(i, p);
+                }
+                let lanes = c.project_lanes(&points);
+                for i in 0..8 {
+                    let p = points.get(i);
+                    let to = c.to_camera(p);
+                    assert_eq!(
+                        lanes.to_camera.get(i).to_array().map(f32::to_bits),
+                        to.to_array().map(f32::to_bits)
+                    );
+                    match c.project(p) {
+                        Some(projected) => {
+                            assert!(lanes.in_front[i]);
+                            in_front += 1;
+                            assert_eq!(lanes.u[i].to_bits(), projected.uv.x.to_bits());
+                            assert_eq!(lanes.v[i].to_bits(), projected.uv.y.to_bits());
+                            assert_eq!(lanes.depth[i].to_bits(), projected.depth.to_bits());
+                        }
+                        None => {
+                            assert!(!lanes.in_front[i], "{p}");
+                            behind += 1;
+                        }
+                    }
+                }
+            }
+            let perspective = matches!(projection, Projection::Perspective { .. });
+            assert!(
+                in_front > 100 && (behind > 10) == perspective,
+                "{in_front} {behind}"
+            );
+        }
     }
 }

@@ -10,7 +10,7 @@ use super::sparse::SparseRun;
 use crate::atlas::Texel;
 use crate::mesh::WorldGeometry;
 use crate::sampling::GridTaps;
-use crate::visibility::SceneBvh;
+use crate::visibility::{SceneBvh, Sight};
 
 /// How one bake level's value follows from a painting's shade samples (paper eq. 1-2,
 /// [`crate::painting::interpolate`]), decided once per painting instead of searched per
@@ -101,7 +101,12 @@ fn view_tile_portable(
     let per = tile.per_texel;
     let mut covered = 0;
     let mut values = vec![Vec4::ZERO; values_out.len()];
+    let mut sights = Vec::with_capacity(SIGHT_BATCH_TEXELS * per);
     for (k, texel) in tile.texels.iter().enumerate() {
+        let in_batch = k % SIGHT_BATCH_TEXELS;
+        if in_batch == 0 {
+            batch_sights(painting, tile, k, &mut sights);
+        }
         if !painting.accept[texel.triangle as usize] {
             continue;
         }
@@ -110,11 +115,10 @@ fn view_tile_portable(
             *value = out.get(k);
         }
         let footprint_world = tile.frames.size[texel.triangle as usize] / tile.edge as f32;
-        for sample in &tile.samples[k * per..(k + 1) * per] {
-            let Some(sight) = painting.visibility.sight(tile.bvh, tile.geometry, sample) else {
+        for sight in &sights[in_batch * per..(in_batch + 1) * per] {
+            let Some(sight) = sight else {
                 continue;
             };
-            let sight = &sight;
             let footprint = footprint_world / sight.pixel.max(f32::MIN_POSITIVE);
             let taps = GridTaps::new(sight, painting.grid);
             let mask = painting.mask_weight(sight, &taps, footprint, tile.max_angle);
@@ -182,17 +186,21 @@ fn base_tile_portable(
     let mut height = height;
     let mut samples: Vec<Vec4> = vec![Vec4::ZERO; painting.shades.len()];
     let mut painted_texels = 0;
+    let mut sights = Vec::with_capacity(SIGHT_BATCH_TEXELS * per);
     for (k, texel) in tile.texels.iter().enumerate() {
+        let in_batch = k % SIGHT_BATCH_TEXELS;
+        if in_batch == 0 {
+            batch_sights(painting, tile, k, &mut sights);
+        }
         if !painting.accept[texel.triangle as usize] {
             continue;
         }
         let footprint_world = tile.frames.size[texel.triangle as usize] / tile.edge as f32;
         let mut painted = false;
-        for sample in &tile.samples[k * per..(k + 1) * per] {
-            let Some(sight) = painting.visibility.sight(tile.bvh, tile.geometry, sample) else {
+        for sight in &sights[in_batch * per..(in_batch + 1) * per] {
+            let Some(sight) = sight else {
                 continue;
             };
-            let sight = &sight;
             let footprint = footprint_world / sight.pixel.max(f32::MIN_POSITIVE);
             let taps = GridTaps::new(sight, painting.grid);
             let mask = painting.mask_weight(sight, &taps, footprint, tile.max_angle) * inv;
@@ -232,6 +240,30 @@ fn base_tile_portable(
         painted_texels += painted as usize;
     }
     painted_texels
+}
+
+/// Texels per batch of sights: the sights of a batch's sample points are made together,
+/// eight at a time ([`crate::visibility::ViewVisibility::sights_into`]), before its
+/// texels are resampled.
+const SIGHT_BATCH_TEXELS: usize = 64;
+
+/// The sights of the sample points of the batch of texels that starts at texel `first`.
+#[inline(always)]
+fn batch_sights(
+    painting: &Prepared,
+    tile: &TileContext,
+    first: usize,
+    out: &mut Vec<Option<Sight>>,
+) {
+    let per = tile.per_texel;
+    let end = (first + SIGHT_BATCH_TEXELS).min(tile.texels.len());
+    painting.visibility.sights_into(
+        tile.bvh,
+        tile.geometry,
+        &tile.samples[first * per..end * per],
+        &painting.accept,
+        out,
+    );
 }
 
 /// Whether the tile loops may run their AVX2 build here: `allowed`

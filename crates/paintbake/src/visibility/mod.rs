@@ -48,6 +48,7 @@ use crate::imaging::floor_fast;
 use crate::mesh::WorldGeometry;
 
 mod depth;
+mod lanes;
 mod projection;
 
 pub use projection::ViewProjection;
@@ -682,58 +683,20 @@ impl ViewVisibility {
             .collect()
     }
 
-    /// Tests 1-4 of the module doc for one texel (or a sample point inside one).
+    /// Tests 1-4 of the module doc for one texel (or a sample point inside one). The bake
+    /// asks for many at once ([`ViewVisibility::sights_into`]), with the same results.
     #[inline(always)]
     pub fn sight(&self, bvh: &SceneBvh, geometry: &WorldGeometry, texel: &Texel) -> Option<Sight> {
-        let view = &self.view;
-        let uv = match (self.method, &self.buffer) {
-            (VisibilityMethod::DepthPrepass, Some(_)) => {
-                // Tests 1-2 only; the buffer decides whether test 3 needs a ray.
-                match frame_test(view, &self.faces, texel.triangle, texel.position) {
-                    (Class::Visible, uv) => uv,
-                    _ => return None,
-                }
+        if !self.in_lanes() {
+            // Tests 1-3 with a ray (the ray-cast reference method, or tests 1-2 alone for a
+            // view without occlusion culling); the lane below then repeats test 2 and adds
+            // the halo test where there is a buffer.
+            let (class, _) = classify(bvh, &self.view, &self.faces, texel.triangle, texel.position);
+            if class != Class::Visible {
+                return None;
             }
-            _ => {
-                let (class, uv) = classify(bvh, view, &self.faces, texel.triangle, texel.position);
-                if class != Class::Visible {
-                    return None;
-                }
-                uv
-            }
-        };
-        let to_camera = view.camera.to_camera(texel.position);
-        let depth = (texel.position - view.camera.eye).dot(view.camera.forward());
-        let pixel = view.camera.pixel_size_at(depth.max(0.0), view.height);
-        let taps = match &self.buffer {
-            Some(buffer) => {
-                let (taps, certain) = footprint_taps(
-                    buffer,
-                    &view.camera,
-                    geometry,
-                    texel,
-                    uv,
-                    depth.max(0.0),
-                    pixel,
-                    to_camera,
-                )?;
-                if self.method == VisibilityMethod::DepthPrepass
-                    && !certain
-                    && occlusion_ray(bvh, view, &self.faces, texel.position)
-                {
-                    return None;
-                }
-                taps
-            }
-            None => ALL_TAPS,
-        };
-        let angle = view_angle(geometry, texel.triangle, to_camera);
-        Some(Sight {
-            uv,
-            angle,
-            taps,
-            pixel,
-        })
+        }
+        self.sight_in_one_lane(bvh, geometry, texel)
     }
 }
 
@@ -744,10 +707,7 @@ impl ViewVisibility {
 /// shading normal of a face seen edge-on can face the camera, and would give a grazing,
 /// blurred view the weight of a frontal one.
 pub fn view_angle(geometry: &WorldGeometry, tri: u32, to_eye: Vec3) -> f32 {
-    geometry.face_normals[tri as usize]
-        .dot(to_eye)
-        .clamp(-1.0, 1.0)
-        .acos()
+    lanes::angle_of(geometry.face_normals[tri as usize].dot(to_eye))
 }
 
 impl LayerFaces {
@@ -878,28 +838,22 @@ fn ray_to(camera: &Camera, p: Vec3) -> (Vec3, Vec3, f32) {
 /// taps usable, and none sees a surface in front of the texel's plane by more than a
 /// visibility ray's own slack, so nothing larger than the pixel spacing can lie between
 /// the eye and the texel), or `None`.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn footprint_taps(
     g: &HitBuffer,
     camera: &Camera,
-    geometry: &WorldGeometry,
     texel: &Texel,
     uv: Vec2,
-    depth: f32,
-    pixel: f32,
-    to_camera: Vec3,
+    halo: &lanes::HaloTerms,
 ) -> Option<(u8, bool)> {
     let (tri, p) = (texel.triangle, texel.position);
-    let normal = geometry.face_normals[tri as usize];
-    let tolerance = 2.0 * pixel + RAY_EPSILON * depth;
-    // How far from p a tap on this same surface can land: a pixel's footprint on a
-    // surface tilted by α is 1/cos α as long, and the taps are at most about one and a
-    // half pixels away. A hit near the plane but farther than this is another surface
-    // that happens to lie near the plane (the floor under a fin seen edge-on), not this
-    // one. The stretch is capped at 4x (α = 75.5°): beyond that the automatic mask gives
-    // a painting less than 0.12 weight anyway, and other views see the surface better.
-    let reach = 3.0 * pixel / normal.dot(to_camera).max(0.25) + tolerance;
+    let lanes::HaloTerms {
+        normal,
+        to_camera,
+        tolerance,
+        slack,
+        reach,
+    } = *halo;
     let x = uv.x * g.width as f32 - 0.5;
     let y = uv.y * g.height as f32 - 0.5;
     let (xf, yf) = (floor_fast(x), floor_fast(y));
@@ -907,7 +861,6 @@ fn footprint_taps(
     let (fx, fy) = (x - xf, y - yf);
     let mut mask = 0u8;
     let mut usable_weight = 0.0;
-    let slack = RAY_EPSILON * depth;
     let mut in_front = false;
     for (bit, (px, py, w)) in [
         (x0, y0, (1.0 - fx) * (1.0 - fy)),
