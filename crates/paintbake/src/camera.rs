@@ -241,6 +241,24 @@ impl Camera {
         }
         out
     }
+
+    /// [`Camera::ray`] of `N` image points at once (origins, unit directions), each lane
+    /// with the very operations of `ray`, as [`Camera::project_lanes`] does for `project`.
+    #[inline(always)]
+    pub fn ray_lanes<const N: usize>(&self, u: &[f32; N], v: &[f32; N]) -> (Lanes3<N>, Lanes3<N>) {
+        let perspective = matches!(self.projection, Projection::Perspective { .. });
+        let (mut origins, mut directions) = (Lanes3::ZERO, Lanes3::ZERO);
+        for i in 0..N {
+            let ndc = Vec2::new(u[i] * 2.0 - 1.0, 1.0 - v[i] * 2.0) * self.half_extent();
+            let across = self.forward + self.right * ndc.x + self.true_up * ndc.y;
+            // `normalize`, spelled out: the vector times the reciprocal of its length.
+            let direction = across * (1.0 / across.dot(across).sqrt());
+            let beside = self.eye + self.right * ndc.x + self.true_up * ndc.y;
+            origins.set(i, if perspective { self.eye } else { beside });
+            directions.set(i, if perspective { direction } else { self.forward });
+        }
+        (origins, directions)
+    }
 }
 
 #[cfg(test)]
@@ -319,7 +337,7 @@ mod tests {
     }
 
     #[test]
-    fn projecting_in_lanes_is_projecting_each_point_to_the_bit() {
+    fn projecting_and_rays_in_lanes_are_each_points_to_the_bit() {
         // Points all around both cameras: in front, behind, on the eye's plane and at the
         // eye itself, where `to_camera` falls back to zero.
         let mut seed = 12345u32;
@@ -351,8 +369,18 @@ mod tests {
                     points.set(i, p);
                 }
                 let lanes = c.project_lanes(&points);
+                let (origins, directions) = c.ray_lanes(&lanes.u, &lanes.v);
                 for i in 0..8 {
                     let p = points.get(i);
+                    let (origin, direction) = c.ray(Vec2::new(lanes.u[i], lanes.v[i]));
+                    assert_eq!(
+                        origins.get(i).to_array().map(f32::to_bits),
+                        origin.to_array().map(f32::to_bits)
+                    );
+                    assert_eq!(
+                        directions.get(i).to_array().map(f32::to_bits),
+                        direction.to_array().map(f32::to_bits)
+                    );
                     let to = c.to_camera(p);
                     assert_eq!(
                         lanes.to_camera.get(i).to_array().map(f32::to_bits),

@@ -6,16 +6,17 @@
 //! other; for eight points they need not. So the part of the test that is arithmetic on
 //! the point alone ([`HaloLanes`]) is computed for eight points as arrays of eight lanes,
 //! which the compiler turns into 8-wide vector instructions in the tile loops' AVX2 build,
-//! and only then does each point read the buffer on its own ([`ViewVisibility::finish`]).
+//! and so is the halo test that reads the first-hit buffer ([`HaloTaps`]); only the rays
+//! that the buffer cannot spare are cast point by point.
 //! The single-point [`ViewVisibility::sight`] is this same code at one lane, so the two
 //! agree by construction, and a lane rounds as a scalar does (IEEE division and square
 //! root are correctly rounded either way), so the results are the same to the bit.
 
-use glam::{Vec2, Vec3};
+use glam::Vec2;
 
+use super::halo::HaloTaps;
 use super::{
-    ALL_TAPS, RAY_EPSILON, SceneBvh, Sight, View, ViewVisibility, VisibilityMethod, footprint_taps,
-    occlusion_ray,
+    ALL_TAPS, RAY_EPSILON, SceneBvh, Sight, View, ViewVisibility, VisibilityMethod, occlusion_ray,
 };
 use crate::atlas::Texel;
 use crate::camera::Lanes3;
@@ -38,22 +39,12 @@ pub(super) struct HaloLanes<const N: usize> {
     pub(super) pixel: [f32; N],
     /// The face normal's cosine with the direction to the camera.
     pub(super) facing: [f32; N],
-    /// The halo test's distances ([`HaloTerms`]).
+    /// How far off the point's plane a tap may see a surface and still see this one.
     pub(super) tolerance: [f32; N],
+    /// How far in front of the plane counts as in front: a visibility ray's own slack.
     pub(super) slack: [f32; N],
+    /// How far from the point a tap on the same surface can land.
     pub(super) reach: [f32; N],
-}
-
-/// One lane of [`HaloLanes`], as [`footprint_taps`] reads it: how far off the point's plane
-/// a tap may lie (`tolerance`), how far in front counts as in front (`slack`, a visibility
-/// ray's own), and how far from the point a tap on the same surface can land (`reach`).
-#[derive(Clone, Copy, Debug)]
-pub(super) struct HaloTerms {
-    pub(super) normal: Vec3,
-    pub(super) to_camera: Vec3,
-    pub(super) tolerance: f32,
-    pub(super) slack: f32,
-    pub(super) reach: f32,
 }
 
 impl<const N: usize> HaloLanes<N> {
@@ -97,17 +88,6 @@ impl<const N: usize> HaloLanes<N> {
             lanes.reach[i] = 3.0 * pixel / facing.max(0.25) + tolerance;
         }
         lanes
-    }
-
-    #[inline(always)]
-    fn halo(&self, i: usize, normal: Vec3) -> HaloTerms {
-        HaloTerms {
-            normal,
-            to_camera: self.to_camera.get(i),
-            tolerance: self.tolerance[i],
-            slack: self.slack[i],
-            reach: self.reach[i],
-        }
     }
 }
 
@@ -183,48 +163,55 @@ impl ViewVisibility {
         out: &mut [Option<Sight>],
     ) {
         let (mut p, mut n) = (Lanes3::<LANES>::ZERO, Lanes3::<LANES>::ZERO);
+        let mut triangles = [0u32; LANES];
         for (lane, &i) in batch.iter().enumerate() {
             let point = &points[i];
             p.set(lane, point.position);
             n.set(lane, geometry.face_normals[point.triangle as usize]);
+            triangles[lane] = point.triangle;
         }
         let lanes = HaloLanes::new(&self.view, &p, &n);
+        let halo = self
+            .buffer
+            .as_ref()
+            .map(|buffer| HaloTaps::new(buffer, &self.view.camera, &lanes, &p, &n, &triangles));
         for (lane, &i) in batch[..used].iter().enumerate() {
-            out[i] = self.finish(bvh, &lanes, lane, &points[i], n.get(lane));
+            out[i] = self.finish(bvh, &lanes, halo.as_ref(), lane, &points[i]);
         }
     }
 
-    /// Tests 2-4 of one lane whose face passed test 1: the buffer's taps, and a ray where
-    /// the buffer cannot prove the point visible.
+    /// Tests 2-4 of one lane whose face passed test 1: the frame, the buffer's taps
+    /// (`halo`, where the view has a first-hit buffer), and a ray where the buffer cannot
+    /// prove the point visible.
     #[inline(always)]
-    pub(super) fn finish<const N: usize>(
+    fn finish<const N: usize>(
         &self,
         bvh: &SceneBvh,
         lanes: &HaloLanes<N>,
+        halo: Option<&HaloTaps<N>>,
         lane: usize,
         point: &Texel,
-        normal: Vec3,
     ) -> Option<Sight> {
         if !lanes.inside[lane] {
             return None;
         }
-        let uv = Vec2::new(lanes.u[lane], lanes.v[lane]);
-        let taps = match &self.buffer {
-            Some(buffer) => {
-                let halo = lanes.halo(lane, normal);
-                let (taps, certain) = footprint_taps(buffer, &self.view.camera, point, uv, &halo)?;
+        let taps = match halo {
+            Some(halo) => {
+                if !halo.passes[lane] {
+                    return None;
+                }
                 if self.method == VisibilityMethod::DepthPrepass
-                    && !certain
+                    && !halo.certain[lane]
                     && occlusion_ray(bvh, &self.view, &self.faces, point.position)
                 {
                     return None;
                 }
-                taps
+                halo.taps[lane]
             }
             None => ALL_TAPS,
         };
         Some(Sight {
-            uv,
+            uv: Vec2::new(lanes.u[lane], lanes.v[lane]),
             angle: angle_of(lanes.facing[lane]),
             taps,
             pixel: lanes.pixel[lane],
@@ -243,11 +230,13 @@ impl ViewVisibility {
             return None;
         }
         let (mut p, mut n) = (Lanes3::<1>::ZERO, Lanes3::<1>::ZERO);
-        let normal = geometry.face_normals[point.triangle as usize];
         p.set(0, point.position);
-        n.set(0, normal);
+        n.set(0, geometry.face_normals[point.triangle as usize]);
         let lanes = HaloLanes::new(&self.view, &p, &n);
-        self.finish(bvh, &lanes, 0, point, normal)
+        let halo = self.buffer.as_ref().map(|buffer| {
+            HaloTaps::new(buffer, &self.view.camera, &lanes, &p, &n, &[point.triangle])
+        });
+        self.finish(bvh, &lanes, halo.as_ref(), 0, point)
     }
 }
 

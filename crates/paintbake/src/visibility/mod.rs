@@ -44,10 +44,10 @@ use rayon::prelude::*;
 
 use crate::atlas::{Texel, TexelGeometry};
 use crate::camera::Camera;
-use crate::imaging::floor_fast;
 use crate::mesh::WorldGeometry;
 
 mod depth;
+mod halo;
 mod lanes;
 mod projection;
 
@@ -339,7 +339,7 @@ pub struct Sight {
     /// Angle between the texel's shading normal and the direction to the eye, radians.
     pub angle: f32,
     /// Which of the four bilinear taps of the view's pixel grid see this surface (bit 0
-    /// top-left, 1 top-right, 2 bottom-left, 3 bottom-right); see [`footprint_taps`].
+    /// top-left, 1 top-right, 2 bottom-left, 3 bottom-right); see [`halo::HaloTaps`].
     pub taps: u8,
     /// World size of one of the view's pixels at the texel's depth, for filters that
     /// compare it with the texel's size ([`crate::sampling::PaintingFilter::Footprint`]).
@@ -490,15 +490,6 @@ impl PixelHit {
     #[inline]
     fn usable(self) -> bool {
         self.tag & Self::USABLE != 0
-    }
-
-    /// The world point of pixel (`px`, `py`) of a `width` × `height` buffer of `camera`:
-    /// its ray at the hit's distance. Only taps on another triangle than the texel's ask
-    /// for it, so the ray is made there rather than stored for every pixel.
-    #[inline]
-    fn point(self, camera: &Camera, px: u32, py: u32, width: u32, height: u32) -> Vec3 {
-        let (origin, direction) = camera.ray(pixel_centre(px, py, width, height));
-        origin + direction * self.t
     }
 }
 
@@ -827,92 +818,8 @@ fn ray_to(camera: &Camera, p: Vec3) -> (Vec3, Vec3, f32) {
     }
 }
 
-/// Test 4 of the module doc, for `texel` (on triangle `tri` at `p`) projecting to `uv`.
-/// Each of the four bilinear taps must see this surface: the same triangle, or a face the
-/// view can paint within a couple of pixel sizes of its plane. A tap that sees something nearer than the
-/// plane means an occluder overlaps the footprint: the texel gets no weight (the halo). A
-/// tap that sees background, a surface behind (the texel lies on a silhouette, in front
-/// of what the tap shows) or a face the view cannot paint is dropped instead, and the remaining taps are used, so an
-/// object's own rim keeps its colour without mixing in what lies behind it. Returns the
-/// mask of usable taps and whether the buffer alone proves the texel visible (all four
-/// taps usable, and none sees a surface in front of the texel's plane by more than a
-/// visibility ray's own slack, so nothing larger than the pixel spacing can lie between
-/// the eye and the texel), or `None`.
-#[inline(always)]
-fn footprint_taps(
-    g: &HitBuffer,
-    camera: &Camera,
-    texel: &Texel,
-    uv: Vec2,
-    halo: &lanes::HaloTerms,
-) -> Option<(u8, bool)> {
-    let (tri, p) = (texel.triangle, texel.position);
-    let lanes::HaloTerms {
-        normal,
-        to_camera,
-        tolerance,
-        slack,
-        reach,
-    } = *halo;
-    let x = uv.x * g.width as f32 - 0.5;
-    let y = uv.y * g.height as f32 - 0.5;
-    let (xf, yf) = (floor_fast(x), floor_fast(y));
-    let (x0, y0) = (xf.max(0.0) as u32, yf.max(0.0) as u32);
-    let (fx, fy) = (x - xf, y - yf);
-    let mut mask = 0u8;
-    let mut usable_weight = 0.0;
-    let mut in_front = false;
-    for (bit, (px, py, w)) in [
-        (x0, y0, (1.0 - fx) * (1.0 - fy)),
-        (x0 + 1, y0, fx * (1.0 - fy)),
-        (x0, y0 + 1, (1.0 - fx) * fy),
-        (x0 + 1, y0 + 1, fx * fy),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        let (px, py) = (px.min(g.width - 1), py.min(g.height - 1));
-        let i = (py * g.width + px) as usize;
-        let hit = g.hits[i];
-        if hit.is_miss() {
-            continue;
-        }
-        if hit.triangle() != tri {
-            let point = hit.point(camera, px, py, g.width, g.height);
-            let usable = hit.usable();
-            // The normal faces the camera, so positive distances are in front of the plane.
-            let offset = (point - p).dot(normal);
-            if offset > tolerance {
-                return None;
-            }
-            if (point - p).length() > reach {
-                // Nearer the camera it overlaps the footprint (the halo); behind, it is
-                // what lies beyond a silhouette, and dropped.
-                if (point - p).dot(to_camera) > 0.0 {
-                    return None;
-                }
-                continue;
-            }
-            // A face this view cannot paint (the back of a face, which still occludes at
-            // layer 0, or a peeled one) holds none of this surface's colour in the
-            // painting: the template shows background there, and a painter whatever lies
-            // beyond. Within the tolerance it meets this surface (an intersection, a
-            // crease, a non-manifold edge), so its tap is left out like background instead
-            // of being mixed in.
-            if offset < -tolerance || !usable {
-                continue;
-            }
-            in_front |= offset > slack;
-        }
-        mask |= 1 << bit;
-        usable_weight += w;
-    }
-    // Far enough from every usable tap, the remaining ones would be extrapolated from.
-    (usable_weight >= MIN_TAP_WEIGHT).then_some((mask, mask == ALL_TAPS && !in_front))
-}
-
 /// The least bilinear weight the usable taps of a footprint must carry (see
-/// [`footprint_taps`]); below it the texel lies too far beyond its surface's pixels.
+/// [`lanes::HaloTaps`]); below it the texel lies too far beyond its surface's pixels.
 pub const MIN_TAP_WEIGHT: f32 = 0.25;
 
 #[cfg(test)]
