@@ -33,17 +33,29 @@ use std::alloc::{GlobalAlloc, Layout, System};
 /// instead of 417 MB; at 8192² (11.9 GB) and with 1000 paintings (353 MB) the peak is
 /// unchanged. Larger blocks (atlases from 2048² up) are mapped as before.
 ///
+/// And with one arena (`M_ARENA_MAX`): glibc gives a thread that finds the main arena
+/// locked an arena of its own, whose heaps grow in 64 MiB mappings that glibc unmaps as
+/// soon as they are empty, so the worker threads' blocks of a few MiB came from fresh
+/// pages over and over (`strace` showed 64 MiB heaps mapped and unmapped through the
+/// finish). In one arena every thread's blocks come from the main heap, which keeps its
+/// free top. A 2048² demo bake spent 0.24 s in the kernel instead of 0.50 s, with 73k
+/// page faults instead of 76k and a peak of 488 MB instead of 504 MB; six alternating
+/// runs: bake stage 1.722 s instead of 1.773 s (median), 3.25 instead of 3.38 CPU
+/// seconds. The threads sharing one lock costs nothing measurable: the bake allocates
+/// large blocks, not a block per texel.
+///
 /// The allocator calls it once, at the process's first allocation: that happens while the
 /// runtime starts, before `main` and before any other thread, which glibc asks of mallopt
 /// (it changes parameters that every allocation reads without a lock).
 fn keep_freed_blocks() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only changes two of glibc's malloc parameters, and runs before any
+    // SAFETY: mallopt only changes three of glibc's malloc parameters, and runs before any
     // other thread exists (see above). Its result (1 on success) is a hint's: a refused
     // value leaves glibc's default, which is correct, only slower.
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 64 << 20);
+        libc::mallopt(libc::M_ARENA_MAX, 1);
     }
 }
 
