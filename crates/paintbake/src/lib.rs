@@ -67,6 +67,7 @@
 
 #[cfg(feature = "tools")]
 pub mod accuracy;
+pub mod arccos;
 pub mod asset;
 pub mod atlas;
 pub mod bake;

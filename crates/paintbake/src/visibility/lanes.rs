@@ -39,6 +39,8 @@ pub(super) struct HaloLanes<const N: usize> {
     pub(super) pixel: [f32; N],
     /// The face normal's cosine with the direction to the camera.
     pub(super) facing: [f32; N],
+    /// α of the automatic mask: the angle of `facing` ([`angle_of`]).
+    pub(super) angle: [f32; N],
     /// How far off the point's plane a tap may see a surface and still see this one.
     pub(super) tolerance: [f32; N],
     /// How far in front of the plane counts as in front: a visibility ray's own slack.
@@ -62,6 +64,7 @@ impl<const N: usize> HaloLanes<N> {
             to_camera: projected.to_camera,
             pixel: [0.0; N],
             facing: [0.0; N],
+            angle: [0.0; N],
             tolerance: [0.0; N],
             slack: [0.0; N],
             reach: [0.0; N],
@@ -87,6 +90,7 @@ impl<const N: usize> HaloLanes<N> {
             // 0.12 weight anyway, and other views see the surface better.
             lanes.reach[i] = 3.0 * pixel / facing.max(0.25) + tolerance;
         }
+        lanes.angle = crate::arccos::arccos_lanes(&lanes.facing.map(|c| c.clamp(-1.0, 1.0)));
         lanes
     }
 }
@@ -95,7 +99,7 @@ impl<const N: usize> HaloLanes<N> {
 /// ([`super::view_angle`]).
 #[inline(always)]
 pub(super) fn angle_of(facing: f32) -> f32 {
-    facing.clamp(-1.0, 1.0).acos()
+    crate::arccos::arccos(facing.clamp(-1.0, 1.0))
 }
 
 impl ViewVisibility {
@@ -212,7 +216,7 @@ impl ViewVisibility {
         };
         Some(Sight {
             uv: Vec2::new(lanes.u[lane], lanes.v[lane]),
-            angle: angle_of(lanes.facing[lane]),
+            angle: lanes.angle[lane],
             taps,
             pixel: lanes.pixel[lane],
         })
