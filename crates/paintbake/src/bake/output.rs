@@ -2,6 +2,9 @@
 
 use glam::{Vec3, Vec4};
 
+use rayon::prelude::*;
+
+use super::accumulate::OVERLAPPED_FINISH_TEXELS;
 use super::chains::{automatic_levels, finished_colour};
 use super::sparse::SparseSums;
 use super::stream::PaintingSummary;
@@ -54,30 +57,39 @@ pub(super) fn view_atlas(
     plans: &PlanCache,
 ) -> ViewAtlas {
     // The mask and the levels have different coverage patterns, so one's dilation plan
-    // is made while the other fills. The levels are made one after another: each exists
-    // beside its sums until it is made (0.75 GiB and 0.8 GiB at 8192²), and two at once
-    // were the 8192² bake's peak.
+    // is made while the other fills. Each level exists beside its sums until it is made
+    // (0.75 GiB and 0.8 GiB at 8192²), so above `OVERLAPPED_FINISH_TEXELS` they are made
+    // one after another (two at once were the 8192² bake's peak), and side by side below.
+    let level_atlas = |(shade, values): (&f32, SparseSums<Vec4>)| {
+        let colour = |i| {
+            let v: Vec4 = values.get(i);
+            (v.w > 0.0).then(|| v.truncate() / v.w)
+        };
+        let texels = filled_atlas_with(index, resolution, Vec3::splat(0.5), colour, plans);
+        drop(values);
+        (*shade, texels)
+    };
     let (mask, levels) = rayon::join(
         || {
             let mask = |i| Some(mask_sums.get(i));
             filled_atlas_with(index, resolution, 0.0, mask, plans)
         },
         || {
-            painting
-                .shades
-                .iter()
-                .zip(values)
-                .map(|(shade, values)| {
-                    let colour = |i| {
-                        let v: Vec4 = values.get(i);
-                        (v.w > 0.0).then(|| v.truncate() / v.w)
-                    };
-                    let texels =
-                        filled_atlas_with(index, resolution, Vec3::splat(0.5), colour, plans);
-                    drop(values);
-                    (*shade, texels)
-                })
-                .collect::<Vec<_>>()
+            if resolution * resolution <= OVERLAPPED_FINISH_TEXELS {
+                painting
+                    .shades
+                    .par_iter()
+                    .zip(values)
+                    .map(level_atlas)
+                    .collect::<Vec<_>>()
+            } else {
+                painting
+                    .shades
+                    .iter()
+                    .zip(values)
+                    .map(level_atlas)
+                    .collect::<Vec<_>>()
+            }
         },
     );
     // The levels' automatic mip levels are weighted by the mask, so they are made once
