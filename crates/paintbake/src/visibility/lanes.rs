@@ -133,7 +133,7 @@ impl ViewVisibility {
             }
             return;
         }
-        // Gather the wanted points on paintable faces (test 1) into batches of eight; a
+        // Gather the accepted points on paintable faces (test 1) into batches of eight; a
         // last, short batch repeats its first point in the unused lanes.
         let mut batch = [0usize; LANES];
         let mut filled = 0;
