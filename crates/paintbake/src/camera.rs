@@ -289,20 +289,27 @@ mod tests {
         assert!(c.project(c.at + Vec3::X * 0.1).unwrap().uv.x > 0.5);
     }
 
-    #[test]
-    fn rays_and_projection_invert_each_other() {
-        for projection in [
+    /// A perspective and an orthographic camera looking at the origin from (1, 2, 3).
+    fn both_projections() -> [Camera; 2] {
+        [
             Projection::Perspective { fov_y: 0.7 },
             Projection::Orthographic { height: 2.0 },
-        ] {
-            let c = Camera::new(
+        ]
+        .map(|projection| {
+            Camera::new(
                 Vec3::new(1.0, 2.0, 3.0),
                 Vec3::ZERO,
                 Vec3::Y,
                 projection,
                 0.75,
             )
-            .unwrap();
+            .unwrap()
+        })
+    }
+
+    #[test]
+    fn rays_and_projection_invert_each_other() {
+        for c in both_projections() {
             for uv in [
                 Vec2::new(0.1, 0.2),
                 Vec2::new(0.9, 0.5),
@@ -312,7 +319,8 @@ mod tests {
                 let back = c.project(o + d * 2.5).unwrap();
                 assert!(
                     (back.uv - uv).length() < 1e-5,
-                    "{projection:?} {uv} -> {}",
+                    "{:?} {uv} -> {}",
+                    c.projection,
                     back.uv
                 );
             }
@@ -345,18 +353,7 @@ mod tests {
             seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             (seed >> 8) as f32 / (1 << 24) as f32 * 8.0 - 4.0
         };
-        for projection in [
-            Projection::Perspective { fov_y: 0.7 },
-            Projection::Orthographic { height: 2.0 },
-        ] {
-            let c = Camera::new(
-                Vec3::new(1.0, 2.0, 3.0),
-                Vec3::ZERO,
-                Vec3::Y,
-                projection,
-                0.75,
-            )
-            .unwrap();
+        for c in both_projections() {
             let (mut behind, mut in_front) = (0, 0);
             for batch in 0..64 {
                 let mut points = Lanes3::<8>::ZERO;
@@ -401,7 +398,7 @@ mod tests {
                     }
                 }
             }
-            let perspective = matches!(projection, Projection::Perspective { .. });
+            let perspective = matches!(c.projection, Projection::Perspective { .. });
             assert!(
                 in_front > 100 && (behind > 10) == perspective,
                 "{in_front} {behind}"

@@ -336,7 +336,8 @@ pub struct View {
 pub struct Sight {
     /// Normalised image coordinates of the texel's surface point.
     pub uv: Vec2,
-    /// Angle between the texel's shading normal and the direction to the eye, radians.
+    /// Angle between the texel's face normal and the direction to the eye, radians
+    /// ([`view_angle`]).
     pub angle: f32,
     /// Which of the four bilinear taps of the view's pixel grid see this surface (bit 0
     /// top-left, 1 top-right, 2 bottom-left, 3 bottom-right); see [`halo::HaloTaps`].
