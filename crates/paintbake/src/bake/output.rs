@@ -75,21 +75,16 @@ pub(super) fn view_atlas(
             filled_atlas_with(index, resolution, 0.0, mask, plans)
         },
         || {
-            if resolution * resolution <= OVERLAPPED_FINISH_TEXELS {
-                painting
-                    .shades
-                    .par_iter()
-                    .zip(values)
-                    .map(level_atlas)
-                    .collect::<Vec<_>>()
-            } else {
-                painting
-                    .shades
-                    .iter()
-                    .zip(values)
-                    .map(level_atlas)
-                    .collect::<Vec<_>>()
-            }
+            // A minimum split length no list reaches keeps the levels in one job, made in
+            // turn, above the bound.
+            let together = resolution * resolution <= OVERLAPPED_FINISH_TEXELS;
+            painting
+                .shades
+                .par_iter()
+                .zip(values)
+                .with_min_len(if together { 1 } else { usize::MAX })
+                .map(level_atlas)
+                .collect::<Vec<_>>()
         },
     );
     // The levels' automatic mip levels are weighted by the mask, so they are made once

@@ -155,19 +155,20 @@ impl ViewVisibility {
         }
     }
 
-    /// The sights of `points[batch[..used]]` into `out` at the same indices.
+    /// The sights of `points[batch[..used]]` into `out` at the same indices, `N` lanes
+    /// at a time (points on faces that passed test 1).
     #[inline(always)]
-    fn batch_sights(
+    fn batch_sights<const N: usize>(
         &self,
         bvh: &SceneBvh,
         geometry: &WorldGeometry,
         points: &[Texel],
-        batch: &[usize; LANES],
+        batch: &[usize; N],
         used: usize,
         out: &mut [Option<Sight>],
     ) {
-        let (mut p, mut n) = (Lanes3::<LANES>::ZERO, Lanes3::<LANES>::ZERO);
-        let mut triangles = [0u32; LANES];
+        let (mut p, mut n) = (Lanes3::<N>::ZERO, Lanes3::<N>::ZERO);
+        let mut triangles = [0u32; N];
         for (lane, &i) in batch.iter().enumerate() {
             let point = &points[i];
             p.set(lane, point.position);
@@ -233,14 +234,16 @@ impl ViewVisibility {
         if !self.faces.paintable(point.triangle) {
             return None;
         }
-        let (mut p, mut n) = (Lanes3::<1>::ZERO, Lanes3::<1>::ZERO);
-        p.set(0, point.position);
-        n.set(0, geometry.face_normals[point.triangle as usize]);
-        let lanes = HaloLanes::new(&self.view, &p, &n);
-        let halo = self.buffer.as_ref().map(|buffer| {
-            HaloTaps::new(buffer, &self.view.camera, &lanes, &p, &n, &[point.triangle])
-        });
-        self.finish(bvh, &lanes, halo.as_ref(), 0, point)
+        let mut out = [None];
+        self.batch_sights(
+            bvh,
+            geometry,
+            std::slice::from_ref(point),
+            &[0],
+            1,
+            &mut out,
+        );
+        out[0]
     }
 }
 
