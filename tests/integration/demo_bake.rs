@@ -310,6 +310,77 @@ fn the_hand_painted_far_level_shows_from_afar_and_the_base_level_near() {
     );
 }
 
+/// PSNR of mip level `level` of a shade atlas against the hand-painted far truth
+/// ([`paintbake::demo::far_colour`]) in atlas space: each of the level's texels against the
+/// mean truth of the level-0 texels it covers, over the texels whose every level-0 texel
+/// lies on the surface (a level's texels on a chart's rim average surface and gutter).
+fn far_level_psnr(atlas: &paintbake::bake::ShadeAtlas, level: u32) -> (f64, usize) {
+    let b = baked();
+    let texels = b.outcome.texels();
+    let res = b.outcome.baked().resolution as usize;
+    let scale = 1usize << level;
+    let side = res / scale;
+    let mip = atlas.mips[level as usize - 1].linear();
+    let (mut squared, mut count) = (0f64, 0usize);
+    for y in 0..side {
+        'texel: for x in 0..side {
+            let mut truth = glam::Vec3::ZERO;
+            for dy in 0..scale {
+                for dx in 0..scale {
+                    let i = texels.index[(y * scale + dy) * res + x * scale + dx];
+                    if i == paintbake::atlas::texels::NO_TEXEL {
+                        continue 'texel;
+                    }
+                    let p = texels.texels[i as usize].position;
+                    truth += paintbake::demo::far_colour(p, atlas.shade);
+                }
+            }
+            let error = mip[y * side + x] - truth / (scale * scale) as f32;
+            squared += error.length_squared() as f64 / 3.0;
+            count += 1;
+        }
+    }
+    (
+        paintbake::accuracy::psnr((squared / count as f64).sqrt()),
+        count,
+    )
+}
+
+/// The far paintings (level 3, 96² beside the near paintings' 768²) resampled into their
+/// level of the atlas, and level 4 baked from their halves, against the far truth: what the
+/// render test above sees only as a mean over a small image.
+#[test]
+fn the_hand_painted_far_level_matches_the_far_truth() {
+    let b = baked();
+    // Measured (dB, levels 3 and 4): shade 0 60.85 and 49.08, shade 0.5 49.56 and 40.42,
+    // lit 44.82 and 34.23; the darker levels' smaller values give smaller errors. The
+    // bounds sit 0.25 dB below.
+    let measured = [
+        (0.0, [60.85, 49.08]),
+        (0.5, [49.56, 40.42]),
+        (1.0, [44.82, 34.23]),
+    ];
+    for atlas in &b.outcome.baked().levels {
+        let (_, psnrs) = measured
+            .iter()
+            .find(|(shade, _)| *shade == atlas.shade)
+            .expect("the demo's shade values");
+        for (level, reached) in [3, 4].into_iter().zip(psnrs) {
+            let (psnr, texels) = far_level_psnr(atlas, level);
+            println!(
+                "shade {} level {level}: {psnr:.3} dB over {texels} texels",
+                atlas.shade
+            );
+            assert!(texels > 2000, "level {level} has {texels} whole texels");
+            assert!(
+                psnr >= reached - 0.25,
+                "shade {} level {level}: {psnr:.3} dB, measured {reached} dB",
+                atlas.shade
+            );
+        }
+    }
+}
+
 #[test]
 fn ktx2_files_hold_every_level_of_every_atlas() {
     use paintbake::export::basisu::{decode_uastc, psnr_rgb};

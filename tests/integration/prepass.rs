@@ -73,13 +73,16 @@ fn the_depth_prepass_agrees_with_ray_casts() {
         100.0 * rays_prepass as f64 / rays_reference as f64
     );
     assert!(seen_either > 100_000, "the views see {seen_either} texels");
+    // Measured: 111 of 837,407 sights differ (99.987%), with 38,328 rays against the
+    // reference's 2,968,785 (1.3%). Issue 6 asked for 99.9%; the bounds sit near what
+    // is reached, so that a pre-pass that lets more slip through, or casts more rays, fails.
     assert!(
-        agreement >= 0.999,
-        "agreement {:.4}% is below 99.9%",
+        agreement >= 0.9998,
+        "agreement {:.4}% is below 99.98%",
         100.0 * agreement
     );
     assert!(
-        rays_prepass * 4 < rays_reference,
-        "the pre-pass cast {rays_prepass} rays, the reference {rays_reference}"
+        rays_prepass * 50 < rays_reference,
+        "the pre-pass cast {rays_prepass} rays, the reference {rays_reference} (2% allowed)"
     );
 }

@@ -29,10 +29,13 @@ pub(super) struct HaloTaps<const N: usize> {
     pub(super) passes: [bool; N],
     /// The mask of usable taps (bit 0 top-left, as [`super::Sight::taps`]).
     pub(super) taps: [u8; N],
-    /// Whether the buffer alone proves the lane visible: all four taps usable, and none
-    /// sees a surface in front of the point's plane by more than a visibility ray's own
-    /// slack, so that nothing larger than the pixel spacing can lie between the eye and
-    /// the point.
+    /// Whether the buffer alone proves the lane visible: each of the four taps' rays
+    /// meets nothing nearer the eye than the point but this surface (a usable tap), and
+    /// none sees this surface in front of the point's plane by more than a visibility
+    /// ray's own slack, so that nothing larger than the pixel spacing can lie between the
+    /// eye and the point. A dropped tap whose first hit is no nearer the eye than the
+    /// point (background, a surface behind a silhouette or behind the plane) proves that
+    /// as well as a usable one: its ray passes the point's depth unobstructed.
     pub(super) certain: [bool; N],
 }
 
@@ -68,6 +71,7 @@ impl<const N: usize> HaloTaps<N> {
         let mut taps = [0u8; N];
         let mut usable_weight = [0f32; N];
         let mut in_front = [false; N];
+        let mut clear = [0u8; N];
         for (bit, (dx, dy)) in TAP_OFFSETS.into_iter().enumerate() {
             let (mut px, mut py) = ([0u32; N], [0u32; N]);
             let mut hits = [PixelHit { t: 0.0, tag: 0 }; N];
@@ -116,6 +120,10 @@ impl<const N: usize> HaloTaps<N> {
                 let usable = (!hits[i].is_miss() && !on_other) || kept_other;
                 in_front[i] |= kept_other && offset[i] > lanes.slack[i];
                 taps[i] |= (usable as u8) << bit;
+                // Nothing nearer the eye than the point along this tap's ray: what it
+                // sees, if anything, lies no nearer the camera than the point.
+                let unobstructed = hits[i].is_miss() || (on_other && towards[i] <= 0.0);
+                clear[i] |= ((usable || unobstructed) as u8) << bit;
                 usable_weight[i] += if usable { weights[bit][i] } else { 0.0 };
             }
         }
@@ -126,7 +134,7 @@ impl<const N: usize> HaloTaps<N> {
         };
         for i in 0..N {
             halo.passes[i] = !fails[i] && usable_weight[i] >= MIN_TAP_WEIGHT;
-            halo.certain[i] = taps[i] == ALL_TAPS && !in_front[i];
+            halo.certain[i] = clear[i] == ALL_TAPS && !in_front[i];
         }
         halo
     }

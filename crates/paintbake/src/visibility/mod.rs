@@ -90,13 +90,15 @@ pub enum VisibilityMethod {
     /// candidate texel.
     RayCast,
     /// The default: the first-hit buffer by rasterisation ([`GBuffer::rasterize`]), and a
-    /// ray only for texels whose four bilinear taps do not all see the texel's own surface,
-    /// that is near depth discontinuities (silhouettes, occluder edges, creases). Where all
-    /// four taps see this surface the texel is visible, and where one sees an occluder in
-    /// front the halo rejects it whatever a ray would say, so only the texels in between
-    /// need a ray. It disagrees with [`VisibilityMethod::RayCast`] only where an occluder
-    /// slips between the four pixel centres, a sub-pixel detail the painting cannot show
-    /// either (measured: tests/integration/prepass.rs, and `paintbake bench`).
+    /// ray only for texels whose four bilinear taps cannot prove them visible, that is
+    /// near occluder edges and creases. Where every tap's ray meets nothing nearer the eye
+    /// than the texel but its own surface (a tap that sees this surface, or background or
+    /// a surface behind it, as beside a silhouette) the texel is visible, and where one
+    /// sees an occluder in front the halo rejects it whatever a ray would say, so only the
+    /// texels in between need a ray. It disagrees with [`VisibilityMethod::RayCast`] only
+    /// where an occluder slips between the four pixel centres, a sub-pixel detail the
+    /// painting cannot show either (measured: tests/integration/prepass.rs, and
+    /// `paintbake bench`).
     #[default]
     DepthPrepass,
 }
