@@ -96,48 +96,28 @@ impl Camera {
         self.half
     }
 
-    /// Projects a world point; `None` behind the eye (or on its plane).
+    /// Projects a world point; `None` behind the eye (or on its plane). One lane of
+    /// [`Camera::project_lanes`], so that the bake's lanes and every other caller agree by
+    /// construction.
     pub fn project(&self, p: Vec3) -> Option<Projected> {
-        let d = p - self.eye;
-        let depth = d.dot(self.forward);
-        let lateral = Vec2::new(d.dot(self.right), d.dot(self.true_up));
-        let plane = match self.projection {
-            Projection::Perspective { .. } => {
-                if depth <= 0.0 {
-                    return None;
-                }
-                lateral / depth
-            }
-            Projection::Orthographic { .. } => lateral,
-        };
-        let ndc = plane / self.half_extent();
-        Some(Projected {
-            uv: Vec2::new(0.5 + 0.5 * ndc.x, 0.5 - 0.5 * ndc.y),
-            depth,
+        let lanes = self.project_lanes(&Lanes3::one(p));
+        lanes.in_front[0].then(|| Projected {
+            uv: Vec2::new(lanes.u[0], lanes.v[0]),
+            depth: lanes.depth[0],
         })
     }
 
-    /// The ray through normalised image coordinates `uv`: origin and unit direction.
+    /// The ray through normalised image coordinates `uv`: origin and unit direction. One
+    /// lane of [`Camera::ray_lanes`].
     pub fn ray(&self, uv: Vec2) -> (Vec3, Vec3) {
-        let ndc = Vec2::new(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0) * self.half_extent();
-        match self.projection {
-            Projection::Perspective { .. } => {
-                let dir = (self.forward + self.right * ndc.x + self.true_up * ndc.y).normalize();
-                (self.eye, dir)
-            }
-            Projection::Orthographic { .. } => (
-                self.eye + self.right * ndc.x + self.true_up * ndc.y,
-                self.forward,
-            ),
-        }
+        let (origins, directions) = self.ray_lanes(&[uv.x], &[uv.y]);
+        (origins.get(0), directions.get(0))
     }
 
-    /// Unit direction from `p` towards the camera (the eye, or against the view axis).
+    /// Unit direction from `p` towards the camera (the eye, or against the view axis). One
+    /// lane of [`Camera::to_camera_lanes`].
     pub fn to_camera(&self, p: Vec3) -> Vec3 {
-        match self.projection {
-            Projection::Perspective { .. } => (self.eye - p).normalize_or_zero(),
-            Projection::Orthographic { .. } => -self.forward,
-        }
+        self.to_camera_lanes(&Lanes3::one(p)).get(0)
     }
 
     /// The world-space size of one image pixel at `depth`, for an image `height_px` tall.
@@ -179,7 +159,19 @@ impl<const N: usize> Lanes3<N> {
     }
 }
 
-/// [`Camera::project`] and [`Camera::to_camera`] of `N` points ([`Camera::project_lanes`]).
+impl Lanes3<1> {
+    /// One point as one lane, for the scalar forms of the lane functions.
+    #[inline(always)]
+    pub fn one(v: Vec3) -> Self {
+        Lanes3 {
+            x: [v.x],
+            y: [v.y],
+            z: [v.z],
+        }
+    }
+}
+
+/// [`Camera::project`] of `N` points ([`Camera::project_lanes`]).
 #[derive(Clone, Copy, Debug)]
 pub struct ProjectedLanes<const N: usize> {
     /// Per lane [`Projected::uv`].
@@ -190,17 +182,14 @@ pub struct ProjectedLanes<const N: usize> {
     /// Whether the lane projects at all (`project` is `Some`); where it is not, `u` and
     /// `v` are meaningless.
     pub in_front: [bool; N],
-    /// Per lane [`Camera::to_camera`].
-    pub to_camera: Lanes3<N>,
 }
 
 impl Camera {
-    /// [`Camera::project`] and [`Camera::to_camera`] of `N` points at once. Each lane runs
-    /// the very operations of the two functions in their order, with the branches turned
-    /// into selections, so that a lane's results are theirs to the bit (IEEE division and
-    /// square root round a vector lane as they round a scalar) while the compiler may
-    /// compute the `N` lanes with vector instructions: the divisions and square roots of
-    /// one point wait on each other, those of eight points need not. The bake's sight
+    /// `N` points projected at once, [`Camera::project`] being one lane. The branches are
+    /// selections, so the compiler may compute the `N` lanes with vector instructions:
+    /// the divisions and square roots of one point wait on each other, those of eight
+    /// points need not, and a vector lane rounds as a scalar does (IEEE division and
+    /// square root), so every lane is its point's projection to the bit. The bake's sight
     /// tests run on this ([`crate::visibility`]).
     #[inline(always)]
     pub fn project_lanes<const N: usize>(&self, p: &Lanes3<N>) -> ProjectedLanes<N> {
@@ -210,7 +199,6 @@ impl Camera {
             v: [0.0; N],
             depth: [0.0; N],
             in_front: [false; N],
-            to_camera: Lanes3::ZERO,
         };
         for i in 0..N {
             let point = p.get(i);
@@ -226,24 +214,34 @@ impl Camera {
             out.u[i] = 0.5 + 0.5 * ndc.x;
             out.v[i] = 0.5 - 0.5 * ndc.y;
             out.depth[i] = depth;
-            // `project` refuses a perspective depth `<= 0.0`; NaN passes it, as there.
+            // A perspective depth `<= 0.0` lies behind the eye or on its plane; NaN passes.
             out.in_front[i] = !(perspective && depth <= 0.0);
-            // `normalize_or_zero`, spelled out so that its test is a selection.
-            let towards = self.eye - point;
+        }
+        out
+    }
+
+    /// [`Camera::to_camera`] of `N` points at once, as [`Camera::project_lanes`] does for
+    /// `project`.
+    #[inline(always)]
+    pub fn to_camera_lanes<const N: usize>(&self, p: &Lanes3<N>) -> Lanes3<N> {
+        let perspective = matches!(self.projection, Projection::Perspective { .. });
+        let mut out = Lanes3::ZERO;
+        for i in 0..N {
+            // glam's `normalize_or_zero`, spelled out so that its test is a selection.
+            let towards = self.eye - p.get(i);
             let recip = 1.0 / towards.dot(towards).sqrt();
             let unit = if recip.is_finite() && recip > 0.0 {
                 towards * recip
             } else {
                 Vec3::ZERO
             };
-            out.to_camera
-                .set(i, if perspective { unit } else { -self.forward });
+            out.set(i, if perspective { unit } else { -self.forward });
         }
         out
     }
 
-    /// [`Camera::ray`] of `N` image points at once (origins, unit directions), each lane
-    /// with the very operations of `ray`, as [`Camera::project_lanes`] does for `project`.
+    /// [`Camera::ray`] of `N` image points at once (origins, unit directions), as
+    /// [`Camera::project_lanes`] does for `project`.
     #[inline(always)]
     pub fn ray_lanes<const N: usize>(&self, u: &[f32; N], v: &[f32; N]) -> (Lanes3<N>, Lanes3<N>) {
         let perspective = matches!(self.projection, Projection::Perspective { .. });
@@ -251,7 +249,7 @@ impl Camera {
         for i in 0..N {
             let ndc = Vec2::new(u[i] * 2.0 - 1.0, 1.0 - v[i] * 2.0) * self.half_extent();
             let across = self.forward + self.right * ndc.x + self.true_up * ndc.y;
-            // `normalize`, spelled out: the vector times the reciprocal of its length.
+            // glam's `normalize`: the vector times the reciprocal of its length.
             let direction = across * (1.0 / across.dot(across).sqrt());
             let beside = self.eye + self.right * ndc.x + self.true_up * ndc.y;
             origins.set(i, if perspective { self.eye } else { beside });
@@ -380,7 +378,10 @@ mod tests {
                     );
                     let to = c.to_camera(p);
                     assert_eq!(
-                        lanes.to_camera.get(i).to_array().map(f32::to_bits),
+                        c.to_camera_lanes(&points)
+                            .get(i)
+                            .to_array()
+                            .map(f32::to_bits),
                         to.to_array().map(f32::to_bits)
                     );
                     match c.project(p) {

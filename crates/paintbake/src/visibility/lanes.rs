@@ -55,13 +55,14 @@ impl<const N: usize> HaloLanes<N> {
     pub(super) fn new(view: &View, p: &Lanes3<N>, normal: &Lanes3<N>) -> Self {
         let camera = &view.camera;
         let projected = camera.project_lanes(p);
+        let to_camera = camera.to_camera_lanes(p);
         // Every bilinear tap must be a real pixel: half a pixel in from each edge.
         let margin = Vec2::new(0.5 / view.width as f32, 0.5 / view.height as f32);
         let mut lanes = HaloLanes {
             u: projected.u,
             v: projected.v,
             inside: [false; N],
-            to_camera: projected.to_camera,
+            to_camera,
             pixel: [0.0; N],
             facing: [0.0; N],
             angle: [0.0; N],
@@ -76,7 +77,7 @@ impl<const N: usize> HaloLanes<N> {
             lanes.inside[i] = projected.in_front[i] & !outside;
             let depth = projected.depth[i].max(0.0);
             let pixel = camera.pixel_size_at(depth, view.height);
-            let facing = normal.get(i).dot(projected.to_camera.get(i));
+            let facing = normal.get(i).dot(to_camera.get(i));
             let tolerance = 2.0 * pixel + RAY_EPSILON * depth;
             lanes.pixel[i] = pixel;
             lanes.facing[i] = facing;

@@ -822,7 +822,7 @@ fn ray_to(camera: &Camera, p: Vec3) -> (Vec3, Vec3, f32) {
 }
 
 /// The least bilinear weight the usable taps of a footprint must carry (see
-/// [`lanes::HaloTaps`]); below it the texel lies too far beyond its surface's pixels.
+/// [`halo::HaloTaps`]); below it the texel lies too far beyond its surface's pixels.
 pub const MIN_TAP_WEIGHT: f32 = 0.25;
 
 #[cfg(test)]
