@@ -19,7 +19,7 @@
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
-use super::GBuffer;
+use super::{GBuffer, HitBuffer, LayerFaces, PixelHit, pixel_centre};
 use crate::camera::{Camera, Projection};
 use crate::mesh::WorldGeometry;
 
@@ -133,20 +133,114 @@ impl GBuffer {
     /// [`GBuffer::rasterize`] of triangles already projected, at a size of their camera's
     /// image.
     pub(super) fn rasterize_projected(plane: &PlaneTriangles, width: u32, height: u32) -> Self {
-        let size = width as usize * height as usize;
-        let mut triangle = vec![Self::MISS; size];
-        // Depth along the view axis while rasterising; turned into ray distance at the end.
-        let mut depth = vec![f32::INFINITY; size];
-        if width == 0 || height == 0 {
+        let Some((frame, centres, mut hits)) = plane.scan(width, height) else {
             return GBuffer {
                 width,
                 height,
-                triangle,
-                t: depth,
+                triangle: Vec::new(),
+                t: Vec::new(),
             };
+        };
+        // Depth along the axis to distance along each pixel's unit ray, row by row.
+        hits.par_chunks_mut(width as usize)
+            .zip(&centres.y)
+            .for_each(|(row, &qy)| {
+                for (&qx, hit) in centres.x.iter().zip(row) {
+                    hit.t = frame.distance(hit.t, Vec2::new(qx, qy));
+                }
+            });
+        GBuffer {
+            width,
+            height,
+            triangle: hits.iter().map(|h| h.tag).collect(),
+            t: hits.iter().map(|h| h.t).collect(),
         }
-        let frame = Frame::of(&plane.camera, width, height);
-        let prepared: Vec<Prepared> = plane
+    }
+}
+
+/// Pixels whose directions are computed together when the buffer's hits are finished:
+/// eight, the width of an AVX2 register, so that the square roots and divisions of a run
+/// of pixels are a few vector instructions instead of a pair per pixel.
+const DIRECTION_LANES: usize = 8;
+
+impl HitBuffer {
+    /// The first-hit buffer of `plane`'s camera at `width` × `height` by rasterisation,
+    /// each hit tagged usable where its face is front-facing along the pixel's ray and
+    /// paintable at this layer (`faces`). The same hits as [`GBuffer::rasterize`] followed
+    /// by the tagging of `super::pixel_hits`, to the bit, in one pass over the pixels
+    /// instead of three: the distance along each ray and the ray's direction are made
+    /// while the pixel is in cache, and the directions of [`DIRECTION_LANES`] pixels at a
+    /// time ([`Camera::ray_lanes`], whose lanes are each [`Camera::ray`]).
+    // `!(a >= 0)` rather than `a < 0`: a NaN normal must count as facing away, as it did.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    pub(super) fn rasterize(
+        plane: &PlaneTriangles,
+        width: u32,
+        height: u32,
+        geometry: &WorldGeometry,
+        faces: &LayerFaces,
+    ) -> Self {
+        let Some((frame, centres, mut hits)) = plane.scan(width, height) else {
+            return HitBuffer {
+                width,
+                height,
+                hits: Vec::new(),
+            };
+        };
+        let camera = &plane.camera;
+        hits.par_chunks_mut(width as usize)
+            .zip(&centres.y)
+            .enumerate()
+            .for_each(|(py, (row, &qy))| {
+                let lanes = row
+                    .chunks_mut(DIRECTION_LANES)
+                    .zip(centres.x.chunks(DIRECTION_LANES));
+                for ((run, xs), first) in lanes.zip((0..).step_by(DIRECTION_LANES)) {
+                    if run.iter().all(|h| h.is_miss()) {
+                        continue;
+                    }
+                    let (mut u, mut v) = ([0.0; DIRECTION_LANES], [0.0; DIRECTION_LANES]);
+                    for (i, (u, v)) in u.iter_mut().zip(&mut v).enumerate() {
+                        let centre = pixel_centre(first + i as u32, py as u32, width, height);
+                        (*u, *v) = (centre.x, centre.y);
+                    }
+                    let (_, directions) = camera.ray_lanes(&u, &v);
+                    for (i, (hit, &qx)) in run.iter_mut().zip(xs).enumerate() {
+                        if hit.is_miss() {
+                            continue;
+                        }
+                        let triangle = hit.tag;
+                        let facing =
+                            geometry.face_normals[triangle as usize].dot(directions.get(i));
+                        let usable = !(facing >= 0.0) && faces.paintable(triangle);
+                        *hit = PixelHit {
+                            t: frame.distance(hit.t, Vec2::new(qx, qy)),
+                            tag: triangle | if usable { PixelHit::USABLE } else { 0 },
+                        };
+                    }
+                }
+            });
+        HitBuffer {
+            width,
+            height,
+            hits,
+        }
+    }
+}
+
+impl PlaneTriangles {
+    /// Scan-converts the triangles at `width` × `height`: per pixel the nearest triangle
+    /// and its depth along the view axis (`PixelHit::t`, not yet the distance along the
+    /// ray; background is a miss at infinity), with the frame and pixel centres that made
+    /// them. `None` for an empty image.
+    fn scan(&self, width: u32, height: u32) -> Option<(Frame, PixelCentres, Vec<PixelHit>)> {
+        if width == 0 || height == 0 {
+            return None;
+        }
+        let size = width as usize * height as usize;
+        let mut hits = vec![PixelHit::MISS; size];
+        let frame = Frame::of(&self.camera, width, height);
+        let prepared: Vec<Prepared> = self
             .triangles
             .par_iter()
             .filter_map(|p| frame.place(p))
@@ -161,38 +255,17 @@ impl GBuffer {
         }
         let centres = PixelCentres::of(&frame);
         let band_pixels = (BAND_ROWS * width) as usize;
-        triangle
-            .par_chunks_mut(band_pixels)
-            .zip(depth.par_chunks_mut(band_pixels))
+        hits.par_chunks_mut(band_pixels)
             .zip(per_band.par_iter())
             .enumerate()
-            .for_each(|(band, ((tris, depths), members))| {
+            .for_each(|(band, (hits, members))| {
                 let y0 = band as u32 * BAND_ROWS;
                 let y1 = (y0 + BAND_ROWS).min(height) - 1;
                 for &i in members {
-                    frame.scan(&prepared[i as usize], y0, y1, &centres, tris, depths);
+                    frame.scan(&prepared[i as usize], y0, y1, &centres, hits);
                 }
             });
-        // Depth along the axis to distance along each pixel's unit ray, in place, row by
-        // row.
-        depth
-            .par_chunks_mut(width as usize)
-            .enumerate()
-            .for_each(|(y, row)| {
-                for (&qx, z) in centres.x.iter().zip(row.iter_mut()) {
-                    *z = if z.is_finite() {
-                        *z * frame.stretch(Vec2::new(qx, centres.y[y]))
-                    } else {
-                        f32::INFINITY
-                    };
-                }
-            });
-        GBuffer {
-            width,
-            height,
-            triangle,
-            t: depth,
-        }
+        Some((frame, centres, hits))
     }
 }
 
@@ -335,6 +408,17 @@ impl Frame {
         }
     }
 
+    /// The distance along the unit ray through pixel centre `q` of a hit at `depth` along
+    /// the view axis (infinite for a miss).
+    #[inline]
+    fn distance(&self, depth: f32, q: Vec2) -> f32 {
+        if depth.is_finite() {
+            depth * self.stretch(q)
+        } else {
+            f32::INFINITY
+        }
+    }
+
     /// Camera-space (x right, y up, z forward) position of a world point.
     fn to_camera(&self, p: Vec3) -> Vec3 {
         let d = p - self.eye;
@@ -439,15 +523,7 @@ impl Frame {
     }
 
     /// Writes the pixels of rows y0..=y1 that `p` covers and is nearest at.
-    fn scan(
-        &self,
-        p: &Prepared,
-        y0: u32,
-        y1: u32,
-        centres: &PixelCentres,
-        tris: &mut [u32],
-        depths: &mut [f32],
-    ) {
+    fn scan(&self, p: &Prepared, y0: u32, y1: u32, centres: &PixelCentres, hits: &mut [PixelHit]) {
         let (ya, yb) = (p.min.1.max(y0), p.max.1.min(y1));
         if ya > yb {
             return;
@@ -488,10 +564,12 @@ impl Frame {
                 } else {
                     affine
                 };
-                let i = row + x as usize;
-                if z < depths[i] && z >= 0.0 {
-                    depths[i] = z;
-                    tris[i] = p.triangle;
+                let hit = &mut hits[row + x as usize];
+                if z < hit.t && z >= 0.0 {
+                    *hit = PixelHit {
+                        t: z,
+                        tag: p.triangle,
+                    };
                 }
             }
         }
@@ -501,7 +579,7 @@ impl Frame {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::visibility::{BvhPreset, SceneBvh};
+    use crate::visibility::{BvhPreset, SceneBvh, View};
 
     /// Compares the rasterised buffer with ray casts through every pixel centre.
     fn agreement(geometry: &WorldGeometry, camera: &Camera, size: u32) -> (usize, f32) {
@@ -591,6 +669,84 @@ mod tests {
         assert!(
             cast_pinholes > 0,
             "pinholes() found none of the ray casts' cracks"
+        );
+    }
+
+    /// The one-pass hits of `view` are the buffer's hits tagged by `pixel_hits`, to the
+    /// bit; returns how many hits were usable and how many not.
+    fn compare_one_pass_hits(
+        geometry: &WorldGeometry,
+        bvh: &SceneBvh,
+        view: &View,
+    ) -> (usize, usize) {
+        let faces = crate::visibility::layer_faces(bvh, geometry, view);
+        let plane = PlaneTriangles::project(geometry, &view.camera, Some(&faces.ignore));
+        let (width, height) = (view.width, view.height);
+        let one_pass = HitBuffer::rasterize(&plane, width, height, geometry, &faces);
+        let buffer = GBuffer::rasterize_projected(&plane, width, height);
+        let tagged = super::super::pixel_hits(&buffer, view, geometry, &faces);
+        let bits = |h: &PixelHit| (h.t.to_bits(), h.tag);
+        assert_eq!(one_pass.hits.len(), tagged.len());
+        for (i, (a, b)) in one_pass.hits.iter().zip(&tagged).enumerate() {
+            assert_eq!(bits(a), bits(b), "pixel {i} of {:?}", view.camera);
+        }
+        let usable = tagged.iter().filter(|h| h.usable()).count();
+        let unusable = tagged
+            .iter()
+            .filter(|h| !h.is_miss() && !h.usable())
+            .count();
+        (usable, unusable)
+    }
+
+    /// The bake's one-pass hits ([`HitBuffer::rasterize`]) are those of the rasterised
+    /// buffer tagged by `pixel_hits`: for every demo view in perspective and orthographic
+    /// (layer-1 views among them, with peeled faces), at a width that is not a multiple
+    /// of the direction lanes, and from inside a sphere, where every face seen faces away.
+    #[test]
+    fn one_pass_hits_are_the_rasterised_buffers_tagged_hits() {
+        let (width, height) = (203, 157);
+        let aspect = width as f32 / height as f32;
+        let vase = crate::demo::vase_mesh(48).world();
+        let bvh = SceneBvh::build(&vase, BvhPreset::MediumBuild);
+        let mut usable = 0;
+        for demo in crate::demo::demo_views() {
+            let base = demo.view(8);
+            let (eye, at, up) = (base.camera.eye, base.camera.at, base.camera.up);
+            for projection in [
+                base.camera.projection,
+                Projection::Orthographic { height: 1.6 },
+            ] {
+                let view = View {
+                    camera: Camera::new(eye, at, up, projection, aspect).unwrap(),
+                    width,
+                    height,
+                    ..base
+                };
+                usable += compare_one_pass_hits(&vase, &bvh, &view).0;
+            }
+        }
+        let sphere = crate::demo::uv_sphere(24, 1.0).world();
+        let bvh = SceneBvh::build(&sphere, BvhPreset::MediumBuild);
+        let inside = Camera::new(
+            Vec3::new(0.0, 0.1, 0.2),
+            Vec3::new(0.0, 0.0, -1.0),
+            Vec3::Y,
+            Projection::Perspective { fov_y: 1.6 },
+            aspect,
+        )
+        .unwrap();
+        let view = View {
+            camera: inside,
+            width,
+            height,
+            layer: 0,
+            occlusion: true,
+        };
+        let (_, facing_away) = compare_one_pass_hits(&sphere, &bvh, &view);
+        // Both tags occur, so that the comparison covers the facing test.
+        assert!(
+            usable > 100_000 && facing_away == (width * height) as usize,
+            "{usable} {facing_away}"
         );
     }
 

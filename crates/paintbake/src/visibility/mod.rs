@@ -51,6 +51,7 @@ mod halo;
 mod lanes;
 mod projection;
 
+use depth::PlaneTriangles;
 pub use projection::ViewProjection;
 
 /// How far short of the target point a visibility ray stops, relative to its length.
@@ -479,6 +480,12 @@ struct PixelHit {
 impl PixelHit {
     const USABLE: u32 = 1 << 31;
 
+    /// A background pixel.
+    const MISS: PixelHit = PixelHit {
+        t: f32::INFINITY,
+        tag: GBuffer::MISS,
+    };
+
     #[inline]
     fn is_miss(self) -> bool {
         self.tag == GBuffer::MISS
@@ -507,7 +514,9 @@ fn pixel_centre(px: u32, py: u32, width: u32, height: u32) -> Vec2 {
     )
 }
 
-/// The [`PixelHit`] of every pixel of `g` (background pixels get a miss).
+/// The [`PixelHit`] of every pixel of `g` (background pixels get a miss): how the
+/// ray-cast reference's buffer is tagged. The depth pre-pass makes the same hits in its
+/// own pass over the pixels ([`HitBuffer::rasterize`]), which a test holds to this.
 // `!(a >= 0)` rather than `a < 0`: a NaN normal must count as facing away, as it did.
 #[allow(clippy::neg_cmp_op_on_partial_ord)]
 fn pixel_hits(
@@ -517,11 +526,7 @@ fn pixel_hits(
     state: &LayerFaces,
 ) -> Vec<PixelHit> {
     const _: () = assert!(crate::limits::MAX_TRIANGLES <= PixelHit::USABLE as u64);
-    let background = PixelHit {
-        t: f32::INFINITY,
-        tag: GBuffer::MISS,
-    };
-    let mut hits = vec![background; g.triangle.len()];
+    let mut hits = vec![PixelHit::MISS; g.triangle.len()];
     if g.width == 0 {
         return hits;
     }
@@ -599,30 +604,33 @@ impl ViewVisibility {
         projection: Option<&ViewProjection>,
     ) -> Self {
         debug_assert!(projection.is_none_or(|p| p.serves(view)));
-        let gbuffer = view.occlusion.then(|| match method {
-            VisibilityMethod::RayCast => GBuffer::render(
-                bvh,
-                &view.camera,
-                view.width,
-                view.height,
-                Some(&faces.ignore),
-            ),
-            VisibilityMethod::DepthPrepass => match projection.and_then(|p| p.plane.as_ref()) {
-                Some(plane) => GBuffer::rasterize_projected(plane, view.width, view.height),
-                None => GBuffer::rasterize(
-                    geometry,
+        let buffer = view.occlusion.then(|| match method {
+            VisibilityMethod::RayCast => {
+                let g = GBuffer::render(
+                    bvh,
                     &view.camera,
                     view.width,
                     view.height,
                     Some(&faces.ignore),
-                ),
-            },
-        });
-        // The buffer's own arrays are dropped as soon as its hits are made.
-        let buffer = gbuffer.map(|g| HitBuffer {
-            width: g.width,
-            height: g.height,
-            hits: pixel_hits(&g, view, geometry, &faces),
+                );
+                // The buffer's own arrays are dropped as soon as its hits are made.
+                HitBuffer {
+                    width: g.width,
+                    height: g.height,
+                    hits: pixel_hits(&g, view, geometry, &faces),
+                }
+            }
+            VisibilityMethod::DepthPrepass => {
+                let (width, height) = (view.width, view.height);
+                match projection.and_then(|p| p.plane.as_ref()) {
+                    Some(plane) => HitBuffer::rasterize(plane, width, height, geometry, &faces),
+                    None => {
+                        let plane =
+                            PlaneTriangles::project(geometry, &view.camera, Some(&faces.ignore));
+                        HitBuffer::rasterize(&plane, width, height, geometry, &faces)
+                    }
+                }
+            }
         });
         ViewVisibility {
             view: *view,
