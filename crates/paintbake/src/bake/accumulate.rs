@@ -655,8 +655,19 @@ mod tests {
             0,
             "nothing is held before the painting"
         );
-        let visibility = ViewVisibility::new(&bvh, &geometry, &view, options.visibility);
-        let prepared = Prepared::with_visibility(&input, &geometry, &options, visibility);
+        let faces = crate::visibility::layer_faces(&bvh, &geometry, &view);
+        let projection =
+            crate::visibility::ViewProjection::new(&geometry, &view, options.visibility, &faces);
+        let visibility = ViewVisibility::with_projection(
+            &bvh,
+            &geometry,
+            &view,
+            options.visibility,
+            faces,
+            Some(&projection),
+        );
+        let prepared =
+            Prepared::with_visibility(&input, &geometry, &options, visibility, &projection);
         sums.add(0, &prepared, &layout, &geometry, &texels, &bvh, &options);
         let (used, dense) = sums.view_bytes();
         let painted = sums.stats[0].texels;

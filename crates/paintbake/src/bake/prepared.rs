@@ -43,18 +43,19 @@ impl<'a> Prepared<'a> {
             faces,
             Some(projection),
         );
-        Self::prepare(input, geometry, options, visibility, Some(projection))
+        Self::prepare(input, geometry, options, visibility, projection)
     }
 
     /// Prepares `input` with its visibility already made (the first-hit buffer of the
-    /// pass that found the seen triangles).
+    /// pass that found the seen triangles) from its camera's `projection` of the mesh.
     pub(super) fn with_visibility(
         input: &'a PaintingInput<'a>,
         geometry: &WorldGeometry,
         options: &BakeOptions,
         visibility: ViewVisibility,
+        projection: &ViewProjection,
     ) -> Self {
-        Self::prepare(input, geometry, options, visibility, None)
+        Self::prepare(input, geometry, options, visibility, projection)
     }
 
     fn prepare(
@@ -62,7 +63,7 @@ impl<'a> Prepared<'a> {
         geometry: &WorldGeometry,
         options: &BakeOptions,
         visibility: ViewVisibility,
-        projection: Option<&ViewProjection>,
+        projection: &ViewProjection,
     ) -> Self {
         let grid = (input.view.width, input.view.height);
         let reader =
@@ -70,8 +71,11 @@ impl<'a> Prepared<'a> {
         let images = input.images;
         // Sub-samples lie up to half a texel off their triangle, so only single-sample
         // bakes may drop triangles that project outside the image.
-        let accept =
-            visibility.accepted_triangles(geometry, options.samples_per_edge <= 1, projection);
+        let accept = visibility.accepted_triangles(
+            geometry,
+            options.samples_per_edge <= 1,
+            Some(projection),
+        );
         Prepared {
             grid,
             visibility,

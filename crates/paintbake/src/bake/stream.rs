@@ -103,17 +103,51 @@ impl PaintingSource for InMemory<'_> {
 pub const VISIBILITY_CACHE_BYTES: usize = 256 << 20;
 
 /// The visibility of the paintings that the seen-triangle pass made, kept (up to
-/// [`VISIBILITY_CACHE_BYTES`]) for the bake to reuse: whole (layer tables and first-hit
-/// buffer) while it fits, and beyond that the layer tables alone, which cost seven rays
-/// per face to make for a peeled layer but only bytes per triangle to keep.
+/// [`VISIBILITY_CACHE_BYTES`]) for the bake to reuse: whole (layer tables, first-hit
+/// buffer and the mesh as the view's camera projects it) while it fits, and beyond that
+/// the layer tables alone, which cost seven rays per face to make for a peeled layer but
+/// only bytes per triangle to keep.
 #[derive(Default)]
 pub struct VisibilityCache {
     entries: Vec<std::sync::Mutex<Option<Cached>>>,
 }
 
 enum Cached {
-    Whole(ViewVisibility),
+    Whole(Box<Seen>),
     Faces(LayerFaces),
+}
+
+/// A painting's visibility and its camera's projection of the mesh, which the
+/// visibility was made from: the bake reuses the projection for the triangles the
+/// painting can reach and for the first-hit buffers of its mip levels
+/// ([`add_levels`]), so that a painting's mesh is projected once per bake.
+struct Seen {
+    visibility: ViewVisibility,
+    projection: ViewProjection,
+}
+
+impl Seen {
+    /// The visibility of `view`, with its layer tables `faces`.
+    fn make(
+        geometry: &WorldGeometry,
+        bvh: &SceneBvh,
+        view: &View,
+        options: &BakeOptions,
+        faces: LayerFaces,
+    ) -> Self {
+        let method = options.visibility;
+        let projection = ViewProjection::new(geometry, view, method, &faces);
+        let visibility =
+            ViewVisibility::with_projection(bvh, geometry, view, method, faces, Some(&projection));
+        Seen {
+            visibility,
+            projection,
+        }
+    }
+
+    fn heap_bytes(&self) -> usize {
+        self.visibility.heap_bytes() + self.projection.heap_bytes()
+    }
 }
 
 impl VisibilityCache {
@@ -125,19 +159,20 @@ impl VisibilityCache {
         bvh: &SceneBvh,
         view: &View,
         options: &BakeOptions,
-    ) -> ViewVisibility {
+    ) -> Seen {
         let cached = cache
             .and_then(|c| c.entries.get(index))
             .and_then(|e| e.lock().ok()?.take());
         match cached {
-            Some(Cached::Whole(v)) => v,
-            Some(Cached::Faces(faces)) => {
-                ViewVisibility::with_faces(bvh, geometry, view, options.visibility, faces)
-            }
-            None => {
-                let faces = layer_faces(bvh, geometry, view);
-                ViewVisibility::with_faces(bvh, geometry, view, options.visibility, faces)
-            }
+            Some(Cached::Whole(seen)) => *seen,
+            Some(Cached::Faces(faces)) => Seen::make(geometry, bvh, view, options, faces),
+            None => Seen::make(
+                geometry,
+                bvh,
+                view,
+                options,
+                layer_faces(bvh, geometry, view),
+            ),
         }
     }
 }
@@ -186,14 +221,15 @@ pub fn seen_triangles(
     let mut cache = VisibilityCache::default();
     let mut kept = 0usize;
     for batch in paintings.chunks(batch_size()) {
-        let made: Vec<ViewVisibility> = batch
+        let made: Vec<Seen> = batch
             .par_iter()
             .map(|p| {
                 let faces = layer_faces(bvh, geometry, &p.view);
-                ViewVisibility::with_faces(bvh, geometry, &p.view, options.visibility, faces)
+                Seen::make(geometry, bvh, &p.view, options, faces)
             })
             .collect();
-        for v in made {
+        for made in made {
+            let v = &made.visibility;
             match &v.buffer {
                 Some(buffer) => {
                     for t in buffer.seen() {
@@ -208,14 +244,14 @@ pub fn seen_triangles(
                     }
                 }
             }
-            let bytes = v.heap_bytes();
+            let bytes = made.heap_bytes();
             let faces = v.faces.ignore.len() * 3;
             let entry = if kept + bytes <= VISIBILITY_CACHE_BYTES {
                 kept += bytes;
-                Some(Cached::Whole(v))
+                Some(Cached::Whole(Box::new(made)))
             } else if kept + faces <= VISIBILITY_CACHE_BYTES {
                 kept += faces;
-                Some(Cached::Faces(v.faces))
+                Some(Cached::Faces(made.visibility.faces))
             } else {
                 None
             };
@@ -349,15 +385,19 @@ pub fn bake_atlases(
             .collect();
         for group in prepare_groups(&inputs) {
             let mut prepared = Vec::with_capacity(group.len());
-            let mut faces = Vec::with_capacity(group.len());
+            let mut for_levels = Vec::with_capacity(group.len());
             for k in group.clone() {
                 let (index, view) = (batch[k], &inputs[k].view);
-                let visibility =
-                    VisibilityCache::visibility(cache, index, geometry, bvh, view, options);
-                faces.push(first.map(|_| visibility.faces.clone()));
+                let seen = VisibilityCache::visibility(cache, index, geometry, bvh, view, options);
+                let faces = first.map(|_| seen.visibility.faces.clone());
                 prepared.push(Prepared::with_visibility(
-                    &inputs[k], geometry, options, visibility,
+                    &inputs[k],
+                    geometry,
+                    options,
+                    seen.visibility,
+                    &seen.projection,
                 ));
+                for_levels.push(faces.map(|faces| (faces, seen.projection)));
             }
             let pairs: Vec<(usize, &Prepared)> =
                 group.clone().map(|k| batch[k]).zip(&prepared).collect();
@@ -366,14 +406,15 @@ pub fn bake_atlases(
             }
             drop(pairs);
             drop(prepared);
-            for (k, faces) in group.zip(faces) {
-                if let (Some(first), Some(faces)) = (first, faces) {
+            for (k, for_levels) in group.zip(for_levels) {
+                if let (Some(first), Some((faces, projection))) = (first, for_levels) {
                     add_levels(
                         batch[k],
                         &inputs[k],
                         first,
                         count,
                         &faces,
+                        &projection,
                         geometry,
                         bvh,
                         options,
@@ -432,8 +473,9 @@ pub fn bake_atlases(
 /// The paintings' mip levels of painting `index` from the first hand-painted level on,
 /// added to the sums of that level of every atlas: the first made directly
 /// ([`PaintingImages::at_level`]), each further one derived from the one above
-/// ([`PaintingImages::next_level`]). The layer tables `faces` and the mesh's projection
-/// depend on the mesh and camera only, so every level reuses them.
+/// ([`PaintingImages::next_level`]). The layer tables `faces` and the mesh's
+/// `projection` (those of level 0) depend on the mesh and camera only, so every level
+/// reuses them.
 #[allow(clippy::too_many_arguments)]
 fn add_levels(
     index: usize,
@@ -441,14 +483,13 @@ fn add_levels(
     first: u32,
     count: u32,
     faces: &LayerFaces,
+    projection: &ViewProjection,
     geometry: &WorldGeometry,
     bvh: &SceneBvh,
     options: &BakeOptions,
     layout: &Layout,
     levels: &mut [Vec<LevelAtlas>],
 ) {
-    // Every level is the same camera at a smaller size: the mesh is projected once.
-    let projection = ViewProjection::new(geometry, &input.view, options.visibility, faces);
     let mut above: Option<PaintingImages> = None;
     for level in first.max(1)..count {
         let images = match &above {
@@ -472,7 +513,7 @@ fn add_levels(
             bvh,
             options,
             faces.clone(),
-            &projection,
+            projection,
         );
         for atlas_levels in levels.iter_mut() {
             if let Some(l) = atlas_levels.iter_mut().find(|l| l.level == level) {
@@ -507,9 +548,9 @@ pub(super) fn bake_level0(
             view: summary.view,
             images: &images,
         };
-        let visibility =
-            VisibilityCache::visibility(cache, index, geometry, bvh, &summary.view, options);
-        let prepared = Prepared::with_visibility(&input, geometry, options, visibility);
+        let seen = VisibilityCache::visibility(cache, index, geometry, bvh, &summary.view, options);
+        let prepared =
+            Prepared::with_visibility(&input, geometry, options, seen.visibility, &seen.projection);
         for (acc, (_, texels)) in sums.iter_mut().zip(atlases) {
             acc.add(index, &prepared, &layout, geometry, texels, bvh, options);
         }

@@ -72,6 +72,11 @@ impl PlaneTriangles {
             triangles,
         }
     }
+
+    /// Bytes on the heap.
+    pub(super) fn heap_bytes(&self) -> usize {
+        self.triangles.len() * std::mem::size_of::<PlaneTriangle>()
+    }
 }
 
 /// The image-plane coordinates of a frame's pixel centres, by column and by row: the

@@ -60,6 +60,12 @@ impl ViewProjection {
         }
     }
 
+    /// Bytes on the heap.
+    pub fn heap_bytes(&self) -> usize {
+        let plane = self.plane.as_ref().map_or(0, PlaneTriangles::heap_bytes);
+        plane + self.bounds.len() * std::mem::size_of::<[Vec2; 2]>()
+    }
+
     /// Whether this projection was made for `view`'s camera (any image size).
     pub fn serves(&self, view: &View) -> bool {
         self.camera == view.camera
