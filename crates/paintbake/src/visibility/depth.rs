@@ -19,6 +19,7 @@
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
+use super::hits::RowSpans;
 use super::{GBuffer, HitBuffer, LayerFaces, PixelHit, pixel_centre};
 use crate::camera::{Camera, Projection};
 use crate::mesh::WorldGeometry;
@@ -138,7 +139,7 @@ impl GBuffer {
     /// [`GBuffer::rasterize`] of triangles already projected, at a size of their camera's
     /// image.
     pub(super) fn rasterize_projected(plane: &PlaneTriangles, width: u32, height: u32) -> Self {
-        let Some((frame, centres, mut hits)) = plane.scan(width, height) else {
+        let Some(placed) = plane.place(width, height) else {
             return GBuffer {
                 width,
                 height,
@@ -146,7 +147,12 @@ impl GBuffer {
                 t: Vec::new(),
             };
         };
+        let mut hits = vec![PixelHit::MISS; width as usize * height as usize];
+        hits.par_chunks_mut((BAND_ROWS * width) as usize)
+            .enumerate()
+            .for_each(|(band, hits)| placed.scan_band(band, hits));
         // Depth along the axis to distance along each pixel's unit ray, row by row.
+        let (frame, centres) = (&placed.frame, &placed.centres);
         hits.par_chunks_mut(width as usize)
             .zip(&centres.y)
             .for_each(|(row, &qy)| {
@@ -185,65 +191,88 @@ impl HitBuffer {
         geometry: &WorldGeometry,
         faces: &LayerFaces,
     ) -> Self {
-        let Some((frame, centres, mut hits)) = plane.scan(width, height) else {
-            return HitBuffer {
-                width,
-                height,
-                hits: Vec::new(),
-            };
+        let Some(placed) = plane.place(width, height) else {
+            return HitBuffer::from_bands(width, height, Vec::new());
         };
         let camera = &plane.camera;
-        hits.par_chunks_mut(width as usize)
-            .zip(&centres.y)
-            .enumerate()
-            .for_each(|(py, (row, &qy))| {
-                let lanes = row
-                    .chunks_mut(DIRECTION_LANES)
-                    .zip(centres.x.chunks(DIRECTION_LANES));
-                for ((run, xs), first) in lanes.zip((0..).step_by(DIRECTION_LANES)) {
-                    if run.iter().all(|h| h.is_miss()) {
-                        continue;
-                    }
-                    let (mut u, mut v) = ([0.0; DIRECTION_LANES], [0.0; DIRECTION_LANES]);
-                    for (i, (u, v)) in u.iter_mut().zip(&mut v).enumerate() {
-                        let centre = pixel_centre(first + i as u32, py as u32, width, height);
-                        (*u, *v) = (centre.x, centre.y);
-                    }
-                    let (_, directions) = camera.ray_lanes(&u, &v);
-                    for (i, (hit, &qx)) in run.iter_mut().zip(xs).enumerate() {
-                        if hit.is_miss() {
+        let (frame, centres) = (&placed.frame, &placed.centres);
+        // Band by band, each in a buffer of its own that is cut to its rows' spans as
+        // soon as it is done: the whole image is never held densely.
+        let bands = (0..height.div_ceil(BAND_ROWS) as usize)
+            .into_par_iter()
+            .map(|band| {
+                let y0 = band as u32 * BAND_ROWS;
+                let rows = (height - y0).min(BAND_ROWS);
+                let mut hits = vec![PixelHit::MISS; (rows * width) as usize];
+                placed.scan_band(band, &mut hits);
+                for (row, py) in hits.chunks_mut(width as usize).zip(y0..) {
+                    let qy = centres.y[py as usize];
+                    let lanes = row
+                        .chunks_mut(DIRECTION_LANES)
+                        .zip(centres.x.chunks(DIRECTION_LANES));
+                    for ((run, xs), first) in lanes.zip((0..).step_by(DIRECTION_LANES)) {
+                        if run.iter().all(|h| h.is_miss()) {
                             continue;
                         }
-                        let triangle = hit.tag;
-                        let facing =
-                            geometry.face_normals[triangle as usize].dot(directions.get(i));
-                        let usable = !(facing >= 0.0) && faces.paintable(triangle);
-                        *hit = PixelHit {
-                            t: frame.distance(hit.t, Vec2::new(qx, qy)),
-                            tag: triangle | if usable { PixelHit::USABLE } else { 0 },
-                        };
+                        let (mut u, mut v) = ([0.0; DIRECTION_LANES], [0.0; DIRECTION_LANES]);
+                        for (i, (u, v)) in u.iter_mut().zip(&mut v).enumerate() {
+                            let centre = pixel_centre(first + i as u32, py, width, height);
+                            (*u, *v) = (centre.x, centre.y);
+                        }
+                        let (_, directions) = camera.ray_lanes(&u, &v);
+                        for (i, (hit, &qx)) in run.iter_mut().zip(xs).enumerate() {
+                            if hit.is_miss() {
+                                continue;
+                            }
+                            let triangle = hit.tag;
+                            let facing =
+                                geometry.face_normals[triangle as usize].dot(directions.get(i));
+                            let usable = !(facing >= 0.0) && faces.paintable(triangle);
+                            *hit = PixelHit {
+                                t: frame.distance(hit.t, Vec2::new(qx, qy)),
+                                tag: triangle | if usable { PixelHit::USABLE } else { 0 },
+                            };
+                        }
                     }
                 }
-            });
-        HitBuffer {
-            width,
-            height,
-            hits,
+                RowSpans::of(&hits, width)
+            })
+            .collect();
+        HitBuffer::from_bands(width, height, bands)
+    }
+}
+
+/// A camera's triangles placed on one pixel grid and sorted into bands of rows, ready to
+/// be scanned band by band.
+struct Placed {
+    frame: Frame,
+    centres: PixelCentres,
+    prepared: Vec<Prepared>,
+    /// Per band of [`BAND_ROWS`] rows, the triangles (indices into `prepared`) reaching it.
+    per_band: Vec<Vec<u32>>,
+}
+
+impl Placed {
+    /// Scan-converts band `band`'s triangles into its rows, `hits` (initially misses):
+    /// per pixel the nearest triangle and its depth along the view axis (`PixelHit::t`,
+    /// not yet the distance along the ray).
+    fn scan_band(&self, band: usize, hits: &mut [PixelHit]) {
+        let y0 = band as u32 * BAND_ROWS;
+        let y1 = (y0 + BAND_ROWS).min(self.frame.height) - 1;
+        for &i in &self.per_band[band] {
+            let triangle = &self.prepared[i as usize];
+            self.frame.scan(triangle, y0, y1, &self.centres, hits);
         }
     }
 }
 
 impl PlaneTriangles {
-    /// Scan-converts the triangles at `width` × `height`: per pixel the nearest triangle
-    /// and its depth along the view axis (`PixelHit::t`, not yet the distance along the
-    /// ray; background is a miss at infinity), with the frame and pixel centres that made
-    /// them. `None` for an empty image.
-    fn scan(&self, width: u32, height: u32) -> Option<(Frame, PixelCentres, Vec<PixelHit>)> {
+    /// Places the triangles on a `width` × `height` pixel grid, in bands; `None` for an
+    /// empty image.
+    fn place(&self, width: u32, height: u32) -> Option<Placed> {
         if width == 0 || height == 0 {
             return None;
         }
-        let size = width as usize * height as usize;
-        let mut hits = vec![PixelHit::MISS; size];
         let frame = Frame::of(&self.camera, width, height);
         let prepared: Vec<Prepared> = self
             .triangles
@@ -259,18 +288,12 @@ impl PlaneTriangles {
             }
         }
         let centres = PixelCentres::of(&frame);
-        let band_pixels = (BAND_ROWS * width) as usize;
-        hits.par_chunks_mut(band_pixels)
-            .zip(per_band.par_iter())
-            .enumerate()
-            .for_each(|(band, (hits, members))| {
-                let y0 = band as u32 * BAND_ROWS;
-                let y1 = (y0 + BAND_ROWS).min(height) - 1;
-                for &i in members {
-                    frame.scan(&prepared[i as usize], y0, y1, &centres, hits);
-                }
-            });
-        Some((frame, centres, hits))
+        Some(Placed {
+            frame,
+            centres,
+            prepared,
+            per_band,
+        })
     }
 }
 
@@ -691,8 +714,9 @@ mod tests {
         let buffer = GBuffer::rasterize_projected(&plane, width, height);
         let tagged = super::super::pixel_hits(&buffer, view, geometry, &faces);
         let bits = |h: &PixelHit| (h.t.to_bits(), h.tag);
-        assert_eq!(one_pass.hits.len(), tagged.len());
-        for (i, (a, b)) in one_pass.hits.iter().zip(&tagged).enumerate() {
+        let one_pass = one_pass.dense();
+        assert_eq!(one_pass.len(), tagged.len());
+        for (i, (a, b)) in one_pass.iter().zip(&tagged).enumerate() {
             assert_eq!(bits(a), bits(b), "pixel {i} of {:?}", view.camera);
         }
         let usable = tagged.iter().filter(|h| h.usable()).count();

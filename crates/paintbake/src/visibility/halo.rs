@@ -79,7 +79,7 @@ impl<const N: usize> HaloTaps<N> {
             for i in 0..N {
                 px[i] = (x0[i] + dx).min(g.width - 1);
                 py[i] = (y0[i] + dy).min(g.height - 1);
-                hits[i] = g.hits[(py[i] * g.width + px[i]) as usize];
+                hits[i] = g.get(px[i], py[i]);
                 other[i] = !hits[i].is_miss() && hits[i].triangle() != triangle[i];
             }
             // A tap on another triangle is compared by the world point it sees: its

@@ -48,10 +48,13 @@ use crate::mesh::WorldGeometry;
 
 mod depth;
 mod halo;
+mod hits;
 mod lanes;
 mod projection;
 
 use depth::PlaneTriangles;
+pub use hits::HitBuffer;
+use hits::{PixelHit, pixel_centre, pixel_hits};
 pub use projection::ViewProjection;
 
 /// How far short of the target point a visibility ray stops, relative to its length.
@@ -429,134 +432,11 @@ pub struct ViewVisibility {
     pub buffer: Option<HitBuffer>,
 }
 
-/// The most bytes a view's visibility holds per pixel of its image: while its hits are
-/// made, the first-hit buffer's two arrays (triangle and distance) beside them; once they
-/// are, the hits alone (8).
+/// The most bytes a view's visibility holds per pixel of its image: the ray-cast
+/// reference's first-hit buffer (triangle and distance) beside the hits made from it,
+/// while they are made. The depth pre-pass holds less: a band of rows at a time while it
+/// rasterises, then 8 bytes for each pixel of the rows' spans ([`HitBuffer`]).
 pub const BYTES_PER_VIEW_PIXEL: usize = 16;
-
-/// A view's first-hit buffer ([`GBuffer`]) as the sight test reads it: per pixel one
-/// [`PixelHit`], made once per view instead of once per texel tap. It replaces the
-/// buffer's two arrays rather than sitting beside them: 8 bytes a pixel where both made
-/// 24, which is what the bake's visibility cache holds per pixel of each painting and,
-/// on this project's virtual machines, where first touches of fresh memory cost about a
-/// second per gigabyte, time as well as memory.
-pub struct HitBuffer {
-    width: u32,
-    height: u32,
-    hits: Vec<PixelHit>,
-}
-
-impl HitBuffer {
-    /// The triangles the buffer's pixels see, one per pixel that sees any.
-    pub fn seen(&self) -> impl Iterator<Item = u32> + '_ {
-        self.hits
-            .iter()
-            .filter(|h| !h.is_miss())
-            .map(|h| h.triangle())
-    }
-
-    /// Bytes on the heap.
-    fn heap_bytes(&self) -> usize {
-        self.hits.len() * std::mem::size_of::<PixelHit>()
-    }
-}
-
-/// A first-hit buffer pixel's hit: the distance along its ray, the triangle it sees and
-/// whether that face can hold this view's colour (front-facing along the pixel's ray, and
-/// paintable at this layer), in one 8-byte record so that a tap reads one array: the
-/// taps' cache misses were the hot spot of the sight test. The world point the halo test
-/// compares is the pixel's ray at that distance ([`PixelHit::point`]), with the very
-/// expressions of the buffer's own pass, so the test's results are unchanged.
-#[derive(Clone, Copy, Debug)]
-struct PixelHit {
-    /// Distance along the pixel's ray ([`GBuffer::t`]).
-    t: f32,
-    /// The triangle seen, with [`PixelHit::USABLE`] set when its face is usable;
-    /// [`GBuffer::MISS`] for background. Triangle indices stay below
-    /// [`crate::limits::MAX_TRIANGLES`] (2²⁴), so the top bit is free.
-    tag: u32,
-}
-
-impl PixelHit {
-    const USABLE: u32 = 1 << 31;
-
-    /// A background pixel.
-    const MISS: PixelHit = PixelHit {
-        t: f32::INFINITY,
-        tag: GBuffer::MISS,
-    };
-
-    #[inline]
-    fn is_miss(self) -> bool {
-        self.tag == GBuffer::MISS
-    }
-
-    /// The triangle seen (not to be asked of a miss).
-    #[inline]
-    fn triangle(self) -> u32 {
-        self.tag & !Self::USABLE
-    }
-
-    #[inline]
-    fn usable(self) -> bool {
-        self.tag & Self::USABLE != 0
-    }
-}
-
-/// The image coordinates of pixel (`px`, `py`)'s centre in a `width` × `height` buffer:
-/// one expression for the buffer's pass and the halo test's points, so that both make
-/// the very same rays.
-#[inline]
-fn pixel_centre(px: u32, py: u32, width: u32, height: u32) -> Vec2 {
-    Vec2::new(
-        (px as f32 + 0.5) / width as f32,
-        (py as f32 + 0.5) / height as f32,
-    )
-}
-
-/// The [`PixelHit`] of every pixel of `g` (background pixels get a miss): how the
-/// ray-cast reference's buffer is tagged. The depth pre-pass makes the same hits in its
-/// own pass over the pixels ([`HitBuffer::rasterize`]), which a test holds to this.
-// `!(a >= 0)` rather than `a < 0`: a NaN normal must count as facing away, as it did.
-#[allow(clippy::neg_cmp_op_on_partial_ord)]
-fn pixel_hits(
-    g: &GBuffer,
-    view: &View,
-    geometry: &WorldGeometry,
-    state: &LayerFaces,
-) -> Vec<PixelHit> {
-    const _: () = assert!(crate::limits::MAX_TRIANGLES <= PixelHit::USABLE as u64);
-    let mut hits = vec![PixelHit::MISS; g.triangle.len()];
-    if g.width == 0 {
-        return hits;
-    }
-    // Row by row, so that a pixel's coordinates are counted rather than divided out of
-    // its index (two integer divisions were most of this loop's time).
-    let width = g.width as usize;
-    hits.par_chunks_mut(width)
-        .zip(g.triangle.par_chunks(width).zip(g.t.par_chunks(width)))
-        .enumerate()
-        .for_each(|(py, (row, (triangles, distances)))| {
-            for (px, (out, (&hit, &t))) in row
-                .iter_mut()
-                .zip(triangles.iter().zip(distances))
-                .enumerate()
-            {
-                if hit == GBuffer::MISS {
-                    continue;
-                }
-                let pixel_uv = pixel_centre(px as u32, py as u32, g.width, g.height);
-                let (_, direction) = view.camera.ray(pixel_uv);
-                let usable = !(geometry.face_normals[hit as usize].dot(direction) >= 0.0)
-                    && state.paintable(hit);
-                *out = PixelHit {
-                    t,
-                    tag: hit | if usable { PixelHit::USABLE } else { 0 },
-                };
-            }
-        });
-    hits
-}
 
 impl ViewVisibility {
     /// Bytes this visibility holds on the heap: the layer tables and the hit buffer.
@@ -613,12 +493,7 @@ impl ViewVisibility {
                     view.height,
                     Some(&faces.ignore),
                 );
-                // The buffer's own arrays are dropped as soon as its hits are made.
-                HitBuffer {
-                    width: g.width,
-                    height: g.height,
-                    hits: pixel_hits(&g, view, geometry, &faces),
-                }
+                HitBuffer::from_dense(g.width, g.height, &pixel_hits(&g, view, geometry, &faces))
             }
             VisibilityMethod::DepthPrepass => {
                 let (width, height) = (view.width, view.height);
@@ -903,8 +778,9 @@ mod tests {
     #[test]
     fn heap_bytes_counts_every_per_pixel_buffer() {
         // The bake's visibility cache budgets by this figure: one 8-byte hit per pixel
-        // (the first-hit buffer's own arrays are gone once the hits are made), and three
-        // bytes per triangle.
+        // from each row's first hit to its last, plus the shared background hit, 16
+        // bytes per row (the first-hit buffer's own arrays are gone once the hits are
+        // made), and three bytes per triangle.
         let (geometry, _) = two_walls(0.1);
         let bvh = SceneBvh::build(&geometry, BvhPreset::MediumBuild);
         let v = ViewVisibility::new(
@@ -913,8 +789,24 @@ mod tests {
             &view_from(Vec3::Z),
             VisibilityMethod::default(),
         );
+        let buffer = v.buffer.as_ref().unwrap();
+        let dense = buffer.dense();
+        let spans: usize = dense
+            .chunks(buffer.width as usize)
+            .map(|row| {
+                let first = row.iter().position(|h| !h.is_miss());
+                let last = row.iter().rposition(|h| !h.is_miss());
+                first.zip(last).map_or(0, |(first, last)| last + 1 - first)
+            })
+            .sum();
+        // The walls fill part of the view: the spans hold less than the whole image.
+        assert!(
+            spans > 0 && spans < dense.len() / 2,
+            "{spans} of {}",
+            dense.len()
+        );
         assert_eq!(std::mem::size_of::<PixelHit>(), 8);
-        assert_eq!(v.heap_bytes(), 256 * 256 * 8 + 4 * 3);
+        assert_eq!(v.heap_bytes(), 256 * 16 + (1 + spans) * 8 + 4 * 3);
     }
 
     #[test]

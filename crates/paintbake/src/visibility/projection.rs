@@ -141,7 +141,7 @@ mod tests {
                 );
                 let bits = |v: &ViewVisibility| {
                     let buffer = v.buffer.as_ref().unwrap();
-                    let hits = buffer.hits.iter().map(|h| (h.tag, h.t.to_bits()));
+                    let hits = buffer.dense().into_iter().map(|h| (h.tag, h.t.to_bits()));
                     hits.collect::<Vec<_>>()
                 };
                 let (a, b) = (bits(&alone), bits(&shared));
