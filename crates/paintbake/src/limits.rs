@@ -418,11 +418,11 @@ mod tests {
 
     /// The figures are calibrated on docs/limits.md's measurement: the scale scene at
     /// 8192² (`scale scene DIR 100000`, five colour and three one-channel atlases, 3.2M
-    /// painting pixels, 99,880 triangles) peaked at 5,363 MiB under `/usr/bin/time`,
+    /// painting pixels, 99,880 triangles) peaked at 5,340 MiB under `/usr/bin/time`,
     /// baked as the command line bakes it (compact colour atlases, 32-byte texels, one
-    /// malloc arena, each view's projection kept with its visibility). The estimate must
-    /// stay above that, and not far above it. It is 1.75 times the peak (9.2 GiB): it
-    /// counts every atlas
+    /// malloc arena, each view's projection kept with its visibility, first-hit buffers
+    /// as row spans). The estimate must stay above that, and not far above it. It is 1.76
+    /// times the peak (9.2 GiB): it counts every atlas
     /// texel as a surface texel (81% are here), and a view painting's sums as if it saw
     /// the whole surface, its worst case (this scene's view painting wrote about 22% of
     /// its blocks, 410 MiB of sums instead of 1,844). With `--exr`, `--ktx2` or `--mtoon`
@@ -439,7 +439,7 @@ mod tests {
             painting_pixels: 3_194_880,
             triangles: 99_880,
         };
-        let measured: u64 = 5_363 << 20;
+        let measured: u64 = 5_340 << 20;
         let estimate = scale_scene.estimate();
         assert!(
             estimate > measured && estimate < measured * 180 / 100,
