@@ -147,24 +147,38 @@ impl GBuffer {
                 t: Vec::new(),
             };
         };
-        let mut hits = vec![PixelHit::MISS; width as usize * height as usize];
-        hits.par_chunks_mut((BAND_ROWS * width) as usize)
-            .enumerate()
-            .for_each(|(band, hits)| placed.scan_band(band, hits));
-        // Depth along the axis to distance along each pixel's unit ray, row by row.
+        let size = width as usize * height as usize;
+        let (mut triangle, mut t) = (vec![Self::MISS; size], vec![f32::INFINITY; size]);
         let (frame, centres) = (&placed.frame, &placed.centres);
-        hits.par_chunks_mut(width as usize)
-            .zip(&centres.y)
-            .for_each(|(row, &qy)| {
-                for (&qx, hit) in centres.x.iter().zip(row) {
-                    hit.t = frame.distance(hit.t, Vec2::new(qx, qy));
+        let band_pixels = (BAND_ROWS * width) as usize;
+        // Band by band in a buffer of the band's own, split into the two arrays with each
+        // depth along the axis turned into the distance along its pixel's unit ray.
+        triangle
+            .par_chunks_mut(band_pixels)
+            .zip(t.par_chunks_mut(band_pixels))
+            .enumerate()
+            .for_each(|(band, (triangles, distances))| {
+                let mut hits = vec![PixelHit::MISS; triangles.len()];
+                placed.scan_band(band, &mut hits);
+                let rows = hits
+                    .chunks(width as usize)
+                    .zip(&centres.y[band * BAND_ROWS as usize..]);
+                for ((row, &qy), (tris, ts)) in rows.zip(
+                    triangles
+                        .chunks_mut(width as usize)
+                        .zip(distances.chunks_mut(width as usize)),
+                ) {
+                    for (((hit, &qx), tri), t) in row.iter().zip(&centres.x).zip(tris).zip(ts) {
+                        *tri = hit.tag;
+                        *t = frame.distance(hit.t, Vec2::new(qx, qy));
+                    }
                 }
             });
         GBuffer {
             width,
             height,
-            triangle: hits.iter().map(|h| h.tag).collect(),
-            t: hits.iter().map(|h| h.t).collect(),
+            triangle,
+            t,
         }
     }
 }
@@ -181,7 +195,8 @@ impl HitBuffer {
     /// by the tagging of `super::pixel_hits`, to the bit, in one pass over the pixels
     /// instead of three: the distance along each ray and the ray's direction are made
     /// while the pixel is in cache, and the directions of [`DIRECTION_LANES`] pixels at a
-    /// time ([`Camera::ray_lanes`], whose lanes are each [`Camera::ray`]).
+    /// time ([`Camera::ray_lanes`], whose lanes are each [`Camera::ray`]). Each band of
+    /// rows is made in a buffer of its own and kept as its rows' spans.
     // `!(a >= 0)` rather than `a < 0`: a NaN normal must count as facing away, as it did.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub(super) fn rasterize(
