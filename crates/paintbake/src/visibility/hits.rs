@@ -39,8 +39,9 @@ struct RowSpan {
 }
 
 impl HitBuffer {
-    /// The buffer of `rows`, dense rows of `width` pixels (a band of the image each),
-    /// in order from the top.
+    /// The buffer made of `bands`, the row spans of consecutive bands of rows
+    /// ([`RowSpans::of`]) from the top; rows that no band holds (an empty image's) are
+    /// background.
     pub(super) fn from_bands(width: u32, height: u32, bands: Vec<RowSpans>) -> Self {
         let mut rows = Vec::with_capacity(height as usize);
         let stored: usize = bands.iter().map(|b| b.hits.len()).sum();
@@ -54,7 +55,13 @@ impl HitBuffer {
             }));
             hits.extend(band.hits);
         }
-        debug_assert_eq!(rows.len(), height as usize);
+        debug_assert!(rows.len() <= height as usize);
+        let background = RowSpan {
+            first: 0,
+            len: 0,
+            offset: 0,
+        };
+        rows.resize(height as usize, background);
         HitBuffer {
             width,
             height,
@@ -239,4 +246,35 @@ pub(super) fn pixel_hits(
             }
         });
     hits
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Row spans give back every pixel: hits at a row's ends and in its middle, background
+    /// inside a span, rows that see nothing, and an image without columns.
+    #[test]
+    fn row_spans_give_back_every_pixel() {
+        let hit = |tag: u32| PixelHit { t: tag as f32, tag };
+        let miss = PixelHit::MISS;
+        let dense = [
+            [miss, hit(1), miss, hit(2), miss],
+            [miss, miss, miss, miss, miss],
+            [hit(3), miss, miss, miss, hit(4)],
+            [miss, miss, hit(5), miss, miss],
+        ]
+        .concat();
+        let buffer = HitBuffer::from_dense(5, 4, &dense);
+        let bits = |h: &PixelHit| (h.t.to_bits(), h.tag);
+        let back: Vec<_> = buffer.dense().iter().map(bits).collect();
+        assert_eq!(back, dense.iter().map(bits).collect::<Vec<_>>());
+        // The spans hold 3 + 0 + 5 + 1 pixels, after the shared background hit.
+        assert_eq!(buffer.heap_bytes(), 4 * 16 + (1 + 9) * 8);
+        assert_eq!(buffer.seen().collect::<Vec<_>>(), [1, 2, 3, 4, 5]);
+
+        let empty = HitBuffer::from_dense(0, 3, &[]);
+        assert_eq!(empty.rows.len(), 3);
+        assert!(empty.dense().is_empty());
+    }
 }
