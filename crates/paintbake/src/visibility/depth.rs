@@ -197,8 +197,6 @@ impl HitBuffer {
     /// while the pixel is in cache, and the directions of [`DIRECTION_LANES`] pixels at a
     /// time ([`Camera::ray_lanes`], whose lanes are each [`Camera::ray`]). Each band of
     /// rows is made in a buffer of its own and kept as its rows' spans.
-    // `!(a >= 0)` rather than `a < 0`: a NaN normal must count as facing away, as it did.
-    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub(super) fn rasterize(
         plane: &PlaneTriangles,
         width: u32,
@@ -210,7 +208,6 @@ impl HitBuffer {
             return HitBuffer::from_bands(width, height, Vec::new());
         };
         let camera = &plane.camera;
-        let (frame, centres) = (&placed.frame, &placed.centres);
         // Band by band, each in a buffer of its own that is cut to its rows' spans as
         // soon as it is done: the whole image is never held densely.
         let bands = (0..height.div_ceil(BAND_ROWS) as usize)
@@ -221,34 +218,7 @@ impl HitBuffer {
                 let mut hits = vec![PixelHit::MISS; (rows * width) as usize];
                 placed.scan_band(band, &mut hits);
                 for (row, py) in hits.chunks_mut(width as usize).zip(y0..) {
-                    let qy = centres.y[py as usize];
-                    let lanes = row
-                        .chunks_mut(DIRECTION_LANES)
-                        .zip(centres.x.chunks(DIRECTION_LANES));
-                    for ((run, xs), first) in lanes.zip((0..).step_by(DIRECTION_LANES)) {
-                        if run.iter().all(|h| h.is_miss()) {
-                            continue;
-                        }
-                        let (mut u, mut v) = ([0.0; DIRECTION_LANES], [0.0; DIRECTION_LANES]);
-                        for (i, (u, v)) in u.iter_mut().zip(&mut v).enumerate() {
-                            let centre = pixel_centre(first + i as u32, py, width, height);
-                            (*u, *v) = (centre.x, centre.y);
-                        }
-                        let (_, directions) = camera.ray_lanes(&u, &v);
-                        for (i, (hit, &qx)) in run.iter_mut().zip(xs).enumerate() {
-                            if hit.is_miss() {
-                                continue;
-                            }
-                            let triangle = hit.tag;
-                            let facing =
-                                geometry.face_normals[triangle as usize].dot(directions.get(i));
-                            let usable = !(facing >= 0.0) && faces.paintable(triangle);
-                            *hit = PixelHit {
-                                t: frame.distance(hit.t, Vec2::new(qx, qy)),
-                                tag: triangle | if usable { PixelHit::USABLE } else { 0 },
-                            };
-                        }
-                    }
+                    placed.finish_row(row, py, camera, geometry, faces);
                 }
                 RowSpans::of(&hits, width)
             })
@@ -268,6 +238,43 @@ struct Placed {
 }
 
 impl Placed {
+    /// Turns the scanned row `py` into the bake's hits: each depth along the axis into
+    /// the distance along its pixel's unit ray, and each hit tagged
+    /// ([`PixelHit::tagged`]) with its ray's direction, [`DIRECTION_LANES`] pixels at a
+    /// time; runs that see nothing are skipped.
+    fn finish_row(
+        &self,
+        row: &mut [PixelHit],
+        py: u32,
+        camera: &Camera,
+        geometry: &WorldGeometry,
+        faces: &LayerFaces,
+    ) {
+        let (width, height) = (self.frame.width, self.frame.height);
+        let qy = self.centres.y[py as usize];
+        let lanes = row
+            .chunks_mut(DIRECTION_LANES)
+            .zip(self.centres.x.chunks(DIRECTION_LANES));
+        for ((run, xs), first) in lanes.zip((0..).step_by(DIRECTION_LANES)) {
+            if run.iter().all(|h| h.is_miss()) {
+                continue;
+            }
+            let (mut u, mut v) = ([0.0; DIRECTION_LANES], [0.0; DIRECTION_LANES]);
+            for (i, (u, v)) in u.iter_mut().zip(&mut v).enumerate() {
+                let centre = pixel_centre(first + i as u32, py, width, height);
+                (*u, *v) = (centre.x, centre.y);
+            }
+            let (_, directions) = camera.ray_lanes(&u, &v);
+            for (i, (hit, &qx)) in run.iter_mut().zip(xs).enumerate() {
+                if hit.is_miss() {
+                    continue;
+                }
+                let t = self.frame.distance(hit.t, Vec2::new(qx, qy));
+                *hit = PixelHit::tagged(hit.tag, t, directions.get(i), geometry, faces);
+            }
+        }
+    }
+
     /// Scan-converts band `band`'s triangles into its rows, `hits` (initially misses):
     /// per pixel the nearest triangle and its depth along the view axis (`PixelHit::t`,
     /// not yet the distance along the ray).

@@ -10,7 +10,7 @@
 //! 13.5 MB instead of 57 MB. A lookup outside a span reads one shared background hit, so
 //! it needs no branch.
 
-use glam::Vec2;
+use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 use super::{GBuffer, LayerFaces, View};
@@ -191,6 +191,27 @@ impl PixelHit {
     pub(super) fn usable(self) -> bool {
         self.tag & Self::USABLE != 0
     }
+
+    /// The hit of a pixel whose ray, of unit `direction`, first meets `triangle` at
+    /// distance `t`: usable where the face is front-facing along the ray and paintable at
+    /// this layer (`faces`). The one rule for the rasterised and the ray-cast buffers.
+    // `!(a >= 0)` rather than `a < 0`: a NaN normal must count as facing away, as it did.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    #[inline]
+    pub(super) fn tagged(
+        triangle: u32,
+        t: f32,
+        direction: Vec3,
+        geometry: &WorldGeometry,
+        faces: &LayerFaces,
+    ) -> Self {
+        let facing = geometry.face_normals[triangle as usize].dot(direction);
+        let usable = !(facing >= 0.0) && faces.paintable(triangle);
+        PixelHit {
+            t,
+            tag: triangle | if usable { Self::USABLE } else { 0 },
+        }
+    }
 }
 
 /// The image coordinates of pixel (`px`, `py`)'s centre in a `width` × `height` buffer:
@@ -207,8 +228,6 @@ pub(super) fn pixel_centre(px: u32, py: u32, width: u32, height: u32) -> Vec2 {
 /// The [`PixelHit`] of every pixel of `g` (background pixels get a miss): how the
 /// ray-cast reference's buffer is tagged. The depth pre-pass makes the same hits in its
 /// own pass over the pixels ([`HitBuffer::rasterize`]), which a test holds to this.
-// `!(a >= 0)` rather than `a < 0`: a NaN normal must count as facing away, as it did.
-#[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub(super) fn pixel_hits(
     g: &GBuffer,
     view: &View,
@@ -237,12 +256,7 @@ pub(super) fn pixel_hits(
                 }
                 let pixel_uv = pixel_centre(px as u32, py as u32, g.width, g.height);
                 let (_, direction) = view.camera.ray(pixel_uv);
-                let usable = !(geometry.face_normals[hit as usize].dot(direction) >= 0.0)
-                    && state.paintable(hit);
-                *out = PixelHit {
-                    t,
-                    tag: hit | if usable { PixelHit::USABLE } else { 0 },
-                };
+                *out = PixelHit::tagged(hit, t, direction, geometry, state);
             }
         });
     hits
