@@ -74,6 +74,17 @@ fn first_hit_buffer(c: &mut Criterion) {
     group.bench_function("baseline_ray_per_pixel", |b| {
         b.iter(|| GBuffer::render(&s.bvh, &view.camera, view.width, view.height, None))
     });
+    // A low-poly asset's triangles cover hundreds of pixels each, where the scan's rows
+    // come from the edges' crossings rather than from testing the bounding box.
+    let low_poly = paintbake::demo::vase_mesh(8).world();
+    let bvh = SceneBvh::build(&low_poly, BvhPreset::MediumBuild);
+    let near = paintbake::demo::demo_views()[0].view(1024);
+    group.bench_function("rasterised_low_poly_1024", |b| {
+        b.iter(|| GBuffer::rasterize(&low_poly, &near.camera, near.width, near.height, None))
+    });
+    group.bench_function("baseline_ray_per_pixel_low_poly_1024", |b| {
+        b.iter(|| GBuffer::render(&bvh, &near.camera, near.width, near.height, None))
+    });
     group.finish();
 }
 

@@ -19,6 +19,7 @@
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
+use super::edges::{Edge, covered_run};
 use super::hits::RowSpans;
 use super::{GBuffer, HitBuffer, LayerFaces, PixelHit, pixel_centre};
 use crate::camera::{Camera, Projection};
@@ -27,6 +28,10 @@ use crate::mesh::WorldGeometry;
 /// Rows per band of the image that one worker rasterises; bands are the unit of
 /// parallel work, each with its own slice of the buffer, so no pixel is shared.
 const BAND_ROWS: u32 = 16;
+
+/// The bounding-box width (pixels between its first and last column) from which an
+/// outline's rows are scanned as runs ([`covered_run`]) instead of centre by centre.
+const RUN_MIN_WIDTH: u32 = 8;
 
 /// A triangle projected onto the image plane: its outline clipped by the near plane, as
 /// fractions of the image's width and height ([`Frame::unit_of_plane`]), and the affine
@@ -319,77 +324,6 @@ impl PlaneTriangles {
     }
 }
 
-/// One edge of an outline as a coverage test that two triangles sharing the edge agree
-/// on to the bit, so that no pixel centre falls through the crack between them and none
-/// is claimed by both (a watertight rasteriser).
-///
-/// The edge function is evaluated from the edge's endpoints in one canonical order
-/// (by y, then x), whichever way the outline runs along it, so both triangles compute the
-/// very same value and only its sign differs; an evaluation written per direction (or
-/// expanded into the affine form α + β·x + γ·y) rounds differently for each, and pixel
-/// centres lying on a shared edge, which a view looking along the demo vase's axis has
-/// by the dozen, were left out by both. A centre exactly on the edge goes to the
-/// triangle that lies on the canonical edge's positive side, a tie rule that depends on
-/// the edge alone and so picks exactly one of the two.
-#[derive(Clone, Copy)]
-struct Edge {
-    from: Vec2,
-    to: Vec2,
-    /// +1 where the outline's inside is the canonical edge function's positive side.
-    inside: f32,
-}
-
-impl Edge {
-    /// The edge from `c0` to `c1` of an outline whose signed area has sign `winding`.
-    fn new(c0: Vec2, c1: Vec2, winding: f32) -> Self {
-        let forward = (c0.y, c0.x) <= (c1.y, c1.x);
-        let (from, to) = if forward { (c0, c1) } else { (c1, c0) };
-        // Inside is where winding · (c1 − c0) × (q − c0) ≥ 0.
-        let inside = if forward { winding } else { -winding };
-        Edge { from, to, inside }
-    }
-
-    /// An edge that covers every pixel centre, to fill a triangle's outline up to four
-    /// edges (its edge function is +0 at every centre, all of which lie at x, y > 0).
-    const EVERYWHERE: Edge = Edge {
-        from: Vec2::ZERO,
-        to: Vec2::ZERO,
-        inside: 1.0,
-    };
-
-    /// The edge's test along the row of pixel centres at `y`: the edge function's term
-    /// in y is the same for the whole row.
-    #[inline]
-    fn along_row(&self, y: f32) -> RowEdge {
-        RowEdge {
-            at_row: (self.to.x - self.from.x) * (y - self.from.y),
-            slope: self.to.y - self.from.y,
-            from_x: self.from.x,
-            positive: self.inside > 0.0,
-        }
-    }
-}
-
-/// An [`Edge`] on one row of pixel centres: the very products and difference of its
-/// edge function, the row's term computed once.
-#[derive(Clone, Copy)]
-struct RowEdge {
-    at_row: f32,
-    slope: f32,
-    from_x: f32,
-    positive: bool,
-}
-
-impl RowEdge {
-    /// Whether the pixel centre at `x` on this row lies on the outline's side.
-    #[inline]
-    fn covers(&self, x: f32) -> bool {
-        let e = self.at_row - self.slope * (x - self.from_x);
-        // On the edge (e = ±0) only the triangle on the positive side takes the centre.
-        if self.positive { e >= 0.0 } else { e < 0.0 }
-    }
-}
-
 /// The camera's frame and the pixel grid, for projecting and scanning.
 struct Frame {
     eye: Vec3,
@@ -594,34 +528,50 @@ impl Frame {
         for (i, edge) in edges.iter_mut().enumerate().take(p.count) {
             *edge = Edge::new(corners[i], corners[(i + 1) % p.count], sign);
         }
+        // Narrow outlines test every centre of their box; wider ones take each row's run
+        // from where the edges cross it ([`covered_run`]), a few tests per edge and row
+        // but none for the box's centres outside the outline.
+        let wide = p.max.0 - p.min.0 >= RUN_MIN_WIDTH;
         for y in ya..=yb {
-            let py = y as f32 + 0.5;
-            let row = ((y - y0) * self.width) as usize;
+            let row = &mut hits[((y - y0) * self.width) as usize..];
             let qy = centres.y[y as usize];
-            let [e0, e1, e2, e3] = edges.map(|e| e.along_row(py));
+            let row_edges = edges.map(|e| e.along_row(y as f32 + 0.5));
+            if wide {
+                if let Some((first, last)) = covered_run(&row_edges, p.min.0, p.max.0) {
+                    for x in first..=last {
+                        self.depth_test(p, centres.x[x as usize], qy, &mut row[x as usize]);
+                    }
+                }
+                continue;
+            }
+            let [e0, e1, e2, e3] = row_edges;
             for x in p.min.0..=p.max.0 {
                 let px = x as f32 + 0.5;
-                if !(e0.covers(px) & e1.covers(px) & e2.covers(px) & e3.covers(px)) {
-                    continue;
-                }
-                let qx = centres.x[x as usize];
-                let affine = p.a + p.b * qx + p.c * qy;
-                let z = if self.perspective {
-                    if affine <= 0.0 {
-                        continue;
-                    }
-                    1.0 / affine
-                } else {
-                    affine
-                };
-                let hit = &mut hits[row + x as usize];
-                if z < hit.t && z >= 0.0 {
-                    *hit = PixelHit {
-                        t: z,
-                        tag: p.triangle,
-                    };
+                if e0.covers(px) & e1.covers(px) & e2.covers(px) & e3.covers(px) {
+                    self.depth_test(p, centres.x[x as usize], qy, &mut row[x as usize]);
                 }
             }
+        }
+    }
+
+    /// Keeps `p` at the pixel whose centre is `(qx, qy)` on the image plane where it is
+    /// nearer than what the pixel holds (and in front of the eye).
+    #[inline(always)]
+    fn depth_test(&self, p: &Prepared, qx: f32, qy: f32, hit: &mut PixelHit) {
+        let affine = p.a + p.b * qx + p.c * qy;
+        let z = if self.perspective {
+            if affine <= 0.0 {
+                return;
+            }
+            1.0 / affine
+        } else {
+            affine
+        };
+        if z < hit.t && z >= 0.0 {
+            *hit = PixelHit {
+                t: z,
+                tag: p.triangle,
+            };
         }
     }
 }

@@ -47,6 +47,7 @@ use crate::camera::Camera;
 use crate::mesh::WorldGeometry;
 
 mod depth;
+mod edges;
 mod halo;
 mod hits;
 mod lanes;
