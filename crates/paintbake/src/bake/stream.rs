@@ -339,7 +339,10 @@ pub fn bake_atlases(
             let Some(first) = first else {
                 return Vec::new();
             };
+            // The levels' texels are made in parallel: the small ones are too few for
+            // the rasteriser's bands to keep two cores busy.
             (first.max(1)..count)
+                .into_par_iter()
                 .map(|level| {
                     let texels = TexelGeometry::rasterize_atlas(
                         geometry,
@@ -490,39 +493,55 @@ fn add_levels(
     layout: &Layout,
     levels: &mut [Vec<LevelAtlas>],
 ) {
-    let mut above: Option<PaintingImages> = None;
+    // Each level's images are made from the level above, so in order; after that the
+    // levels are independent (every level has sums of its own) and are baked in
+    // parallel. One level's sums still take the paintings one after another, in order,
+    // so every sum is the same to the bit.
+    let mut chain: Vec<(u32, PaintingImages)> = Vec::new();
     for level in first.max(1)..count {
-        let images = match &above {
+        let images = match chain.last() {
             None => input.images.at_level(level),
-            Some(above) => input.images.next_level(level, above),
+            Some((_, above)) => input.images.next_level(level, above),
         };
-        let (width, height) = images.size();
-        let level_input = PaintingInput {
-            name: input.name,
-            role: input.role,
-            view: View {
-                width,
-                height,
-                ..input.view
-            },
-            images: &images,
-        };
-        let prepared = Prepared::new(
-            &level_input,
-            geometry,
-            bvh,
-            options,
-            faces.clone(),
-            projection,
-        );
-        for atlas_levels in levels.iter_mut() {
-            if let Some(l) = atlas_levels.iter_mut().find(|l| l.level == level) {
+        chain.push((level, images));
+    }
+    let mut targets: Vec<Vec<&mut LevelAtlas>> = chain.iter().map(|_| Vec::new()).collect();
+    for atlas in levels
+        .iter_mut()
+        .flat_map(|atlas_levels| atlas_levels.iter_mut())
+    {
+        if let Some(k) = chain.iter().position(|(level, _)| *level == atlas.level) {
+            targets[k].push(atlas);
+        }
+    }
+    chain
+        .par_iter()
+        .zip(targets)
+        .for_each(|((_, images), targets)| {
+            let (width, height) = images.size();
+            let level_input = PaintingInput {
+                name: input.name,
+                role: input.role,
+                view: View {
+                    width,
+                    height,
+                    ..input.view
+                },
+                images,
+            };
+            let prepared = Prepared::new(
+                &level_input,
+                geometry,
+                bvh,
+                options,
+                faces.clone(),
+                projection,
+            );
+            for l in targets {
                 l.sums
                     .add(index, &prepared, layout, geometry, &l.texels, bvh, options);
             }
-        }
-        above = Some(images);
-    }
+        });
 }
 
 /// [`bake_atlases`] without mip chains (callers that bake level 0 only).

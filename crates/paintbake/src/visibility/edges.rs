@@ -23,9 +23,6 @@ pub(super) struct Edge {
     to: Vec2,
     /// +1 where the outline's inside is the canonical edge function's positive side.
     inside: f32,
-    /// x per unit of y along the edge: where it crosses a row, as an estimate only
-    /// (the test itself decides every centre).
-    run_per_rise: f32,
 }
 
 impl Edge {
@@ -35,12 +32,7 @@ impl Edge {
         let (from, to) = if forward { (c0, c1) } else { (c1, c0) };
         // Inside is where winding · (c1 − c0) × (q − c0) ≥ 0.
         let inside = if forward { winding } else { -winding };
-        Edge {
-            from,
-            to,
-            inside,
-            run_per_rise: (to.x - from.x) / (to.y - from.y),
-        }
+        Edge { from, to, inside }
     }
 
     /// An edge that covers every pixel centre, to fill a triangle's outline up to four
@@ -49,7 +41,6 @@ impl Edge {
         from: Vec2::ZERO,
         to: Vec2::ZERO,
         inside: 1.0,
-        run_per_rise: 0.0,
     };
 
     /// The edge's test along the row of pixel centres at `y`: the edge function's term
@@ -61,7 +52,6 @@ impl Edge {
             slope: self.to.y - self.from.y,
             from_x: self.from.x,
             positive: self.inside > 0.0,
-            crossing: self.from.x + (y - self.from.y) * self.run_per_rise,
         }
     }
 }
@@ -74,8 +64,6 @@ pub(super) struct RowEdge {
     slope: f32,
     from_x: f32,
     positive: bool,
-    /// About where the edge crosses the row, in pixels (x, not x + 0.5).
-    crossing: f32,
 }
 
 impl RowEdge {
@@ -85,6 +73,13 @@ impl RowEdge {
         let e = self.at_row - self.slope * (x - self.from_x);
         // On the edge (e = ±0) only the triangle on the positive side takes the centre.
         if self.positive { e >= 0.0 } else { e < 0.0 }
+    }
+
+    /// About where the edge crosses the row, in pixels (x, not x + 0.5): an estimate
+    /// only, the test itself decides every centre.
+    #[inline]
+    fn crossing(&self) -> f32 {
+        self.from_x + self.at_row / self.slope
     }
 
     /// Whether the centre of pixel `x` is on the outline's side.
@@ -114,8 +109,19 @@ impl RowEdge {
 /// scan as fast either way.
 #[inline]
 pub(super) fn covered_run(edges: &[RowEdge; 4], first: u32, last: u32) -> Option<(u32, u32)> {
+    covered_run_from(edges, edges.map(|e| e.crossing()), first, last)
+}
+
+/// [`covered_run`] from estimates `crossings` of where the edges cross the row.
+#[inline]
+fn covered_run_from(
+    edges: &[RowEdge; 4],
+    crossings: [f32; 4],
+    first: u32,
+    last: u32,
+) -> Option<(u32, u32)> {
     let (mut lo, mut hi) = (first as i64, last as i64);
-    for edge in edges {
+    for (edge, crossing) in edges.iter().zip(crossings) {
         if edge.slope == 0.0 || edge.slope.is_nan() {
             // Horizontal (or not a number): the same answer for every centre of the row.
             if !edge.covers_pixel(lo) {
@@ -126,7 +132,7 @@ pub(super) fn covered_run(edges: &[RowEdge; 4], first: u32, last: u32) -> Option
         // With the function falling along x (a rising edge), its positive side is the
         // part of the row before the crossing.
         // The first centre past the crossing, x + 0.5 ≥ crossing, rounded to the nearest.
-        let past = (edge.crossing + 0.5) as i64;
+        let past = (crossing + 0.5) as i64;
         if (edge.slope > 0.0) == edge.positive {
             hi = last_covered(edge, past - 1, lo, hi);
         } else {
@@ -191,11 +197,8 @@ mod tests {
                 .collect();
             // The crossings are estimates: however far off, the run must not change.
             for error in [0.0, -3.0, 3.0, f32::NAN, f32::INFINITY] {
-                let off = row.map(|e| RowEdge {
-                    crossing: e.crossing + error,
-                    ..e
-                });
-                let run = covered_run(&off, 0, width - 1);
+                let off = row.map(|e| e.crossing() + error);
+                let run = covered_run_from(&row, off, 0, width - 1);
                 let from_run: Vec<u32> = run.map_or(Vec::new(), |(a, b)| (a..=b).collect());
                 assert_eq!(
                     from_run, tested,
