@@ -349,10 +349,13 @@ fn rasterize_band(
                             })
                         }
                     }
-                } else if -b0 * altitude[0] < reach
+                } else if slot.is_none_or(|s| s.distance > 0.0)
+                    && -b0 * altitude[0] < reach
                     && -b1 * altitude[1] < reach
                     && -b2 * altitude[2] < reach
                 {
+                    // (A texel whose centre lies inside a triangle keeps that claim: an
+                    // edge claim's distance is never zero, so its search is skipped.)
                     let (bary, nearest) = closest_point_barycentric(p, a, b, c);
                     let d = p - nearest;
                     // Bilinear taps reach one texel in x and y from the sample point.
