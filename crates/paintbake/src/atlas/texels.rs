@@ -354,8 +354,8 @@ fn rasterize_band(
                     && -b1 * altitude[1] < reach
                     && -b2 * altitude[2] < reach
                 {
-                    // (A texel whose centre lies inside a triangle keeps that claim: an
-                    // edge claim's distance is never zero, so its search is skipped.)
+                    // A texel already claimed from inside a triangle is not searched:
+                    // an edge claim's distance is never zero, so it could not win.
                     let (bary, nearest) = closest_point_barycentric(p, a, b, c);
                     let d = p - nearest;
                     // Bilinear taps reach one texel in x and y from the sample point.

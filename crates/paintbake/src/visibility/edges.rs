@@ -129,10 +129,10 @@ fn covered_run_from(
             }
             continue;
         }
+        // The first centre past the crossing (x + 0.5 ≥ crossing), to the nearest pixel.
+        let past = (crossing + 0.5) as i64;
         // With the function falling along x (a rising edge), its positive side is the
         // part of the row before the crossing.
-        // The first centre past the crossing, x + 0.5 ≥ crossing, rounded to the nearest.
-        let past = (crossing + 0.5) as i64;
         if (edge.slope > 0.0) == edge.positive {
             hi = last_covered(edge, past - 1, lo, hi);
         } else {
