@@ -603,7 +603,7 @@ mod tests {
     use crate::bake::{PaintingInput, PaintingRole, ViewEffect};
     use crate::painting::PaintingImages;
     use crate::testkit::gradient_image;
-    use crate::visibility::{BvhPreset, ViewVisibility};
+    use crate::visibility::BvhPreset;
 
     impl Accumulator {
         /// Bytes of the view paintings' sums in use, and what dense buffers would take.
@@ -658,16 +658,7 @@ mod tests {
         let faces = crate::visibility::layer_faces(&bvh, &geometry, &view);
         let projection =
             crate::visibility::ViewProjection::new(&geometry, &view, options.visibility, &faces);
-        let visibility = ViewVisibility::with_projection(
-            &bvh,
-            &geometry,
-            &view,
-            options.visibility,
-            faces,
-            Some(&projection),
-        );
-        let prepared =
-            Prepared::with_visibility(&input, &geometry, &options, visibility, &projection);
+        let prepared = Prepared::new(&input, &geometry, &bvh, &options, faces, &projection);
         sums.add(0, &prepared, &layout, &geometry, &texels, &bvh, &options);
         let (used, dense) = sums.view_bytes();
         let painted = sums.stats[0].texels;

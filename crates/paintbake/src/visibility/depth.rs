@@ -163,8 +163,7 @@ impl GBuffer {
             .zip(t.par_chunks_mut(band_pixels))
             .enumerate()
             .for_each(|(band, (triangles, distances))| {
-                let mut hits = vec![PixelHit::MISS; triangles.len()];
-                placed.scan_band(band, &mut hits);
+                let hits = placed.scan_band(band);
                 let rows = hits
                     .chunks(width as usize)
                     .zip(&centres.y[band * BAND_ROWS as usize..]);
@@ -218,10 +217,8 @@ impl HitBuffer {
         let bands = (0..height.div_ceil(BAND_ROWS) as usize)
             .into_par_iter()
             .map(|band| {
+                let mut hits = placed.scan_band(band);
                 let y0 = band as u32 * BAND_ROWS;
-                let rows = (height - y0).min(BAND_ROWS);
-                let mut hits = vec![PixelHit::MISS; (rows * width) as usize];
-                placed.scan_band(band, &mut hits);
                 for (row, py) in hits.chunks_mut(width as usize).zip(y0..) {
                     placed.finish_row(row, py, camera, geometry, faces);
                 }
@@ -280,16 +277,18 @@ impl Placed {
         }
     }
 
-    /// Scan-converts band `band`'s triangles into its rows, `hits` (initially misses):
-    /// per pixel the nearest triangle and its depth along the view axis (`PixelHit::t`,
-    /// not yet the distance along the ray).
-    fn scan_band(&self, band: usize, hits: &mut [PixelHit]) {
+    /// Scan-converts band `band`'s triangles into a buffer of the band's rows: per pixel
+    /// the nearest triangle and its depth along the view axis (`PixelHit::t`, not yet
+    /// the distance along the ray), misses elsewhere.
+    fn scan_band(&self, band: usize) -> Vec<PixelHit> {
         let y0 = band as u32 * BAND_ROWS;
         let y1 = (y0 + BAND_ROWS).min(self.frame.height) - 1;
+        let mut hits = vec![PixelHit::MISS; ((y1 + 1 - y0) * self.frame.width) as usize];
         for &i in &self.per_band[band] {
             let triangle = &self.prepared[i as usize];
-            self.frame.scan(triangle, y0, y1, &self.centres, hits);
+            self.frame.scan(triangle, y0, y1, &self.centres, &mut hits);
         }
+        hits
     }
 }
 

@@ -497,15 +497,16 @@ impl ViewVisibility {
                 HitBuffer::from_dense(g.width, g.height, &pixel_hits(&g, view, geometry, &faces))
             }
             VisibilityMethod::DepthPrepass => {
-                let (width, height) = (view.width, view.height);
-                match projection.and_then(|p| p.plane.as_ref()) {
-                    Some(plane) => HitBuffer::rasterize(plane, width, height, geometry, &faces),
+                let projected;
+                let plane = match projection.and_then(|p| p.plane.as_ref()) {
+                    Some(plane) => plane,
                     None => {
-                        let plane =
+                        projected =
                             PlaneTriangles::project(geometry, &view.camera, Some(&faces.ignore));
-                        HitBuffer::rasterize(&plane, width, height, geometry, &faces)
+                        &projected
                     }
-                }
+                };
+                HitBuffer::rasterize(plane, view.width, view.height, geometry, &faces)
             }
         });
         ViewVisibility {
