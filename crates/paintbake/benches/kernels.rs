@@ -23,7 +23,10 @@ use paintbake::bake::{BakeOptions, PaintingInput, PaintingRole, bake};
 use paintbake::imaging::LinearImage;
 use paintbake::mesh::WorldGeometry;
 use paintbake::painting::PaintingImages;
-use paintbake::visibility::{BvhPreset, GBuffer, SceneBvh, View, ViewVisibility, VisibilityMethod};
+use paintbake::visibility::{
+    BvhPreset, GBuffer, SceneBvh, View, ViewProjection, ViewVisibility, VisibilityMethod,
+    layer_faces,
+};
 
 struct Scene {
     geometry: WorldGeometry,
@@ -84,6 +87,33 @@ fn first_hit_buffer(c: &mut Criterion) {
     });
     group.bench_function("baseline_ray_per_pixel_low_poly_1024", |b| {
         b.iter(|| GBuffer::render(&bvh, &near.camera, near.width, near.height, None))
+    });
+    // A painting's small mip level, as the bake makes it: the mesh projected once for
+    // the painting, then only placed on the level's grid, where nearly no triangle covers
+    // a pixel centre.
+    let level = View {
+        width: 16,
+        height: 16,
+        ..s.views[0]
+    };
+    let method = VisibilityMethod::DepthPrepass;
+    let faces = layer_faces(&s.bvh, &s.geometry, &level);
+    let projection = ViewProjection::new(&s.geometry, &level, method, &faces);
+    group.bench_function("rasterised_mip_level_16", |b| {
+        b.iter(|| {
+            let faces = faces.clone();
+            ViewVisibility::with_projection(
+                &s.bvh,
+                &s.geometry,
+                &level,
+                method,
+                faces,
+                Some(&projection),
+            )
+        })
+    });
+    group.bench_function("baseline_ray_per_pixel_mip_level_16", |b| {
+        b.iter(|| GBuffer::render(&s.bvh, &level.camera, 16, 16, None))
     });
     group.finish();
 }

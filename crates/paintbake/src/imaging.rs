@@ -433,6 +433,25 @@ pub fn floor_fast(x: f32) -> f32 {
     if t > x { t - 1.0 } else { t }
 }
 
+/// `x.floor()` for every float, without the libm call: from 2²³ on every float is an
+/// integer already (as are infinities, and NaN stays NaN), and below it truncation through
+/// `i32` is exact. Placing a triangle on a pixel grid takes four of these; as libm calls
+/// they were most of a small mip level's first-hit buffer (issue 14).
+#[inline]
+pub fn floor_exact(x: f32) -> f32 {
+    if x.abs() < 8_388_608.0 {
+        floor_fast(x)
+    } else {
+        x
+    }
+}
+
+/// `x.ceil()` for every float, as [`floor_exact`] of the negation.
+#[inline]
+pub fn ceil_exact(x: f32) -> f32 {
+    -floor_exact(-x)
+}
+
 /// [`LinearImage::bilinear_taps`] for any `width`×`height` pixel grid.
 #[inline]
 pub fn bilinear_taps(width: u32, height: u32, uv: Vec2) -> [(u32, u32, f32); 4] {
@@ -538,6 +557,46 @@ mod tests {
         while x < 4096.0 {
             check(x);
             x += 0.0137;
+        }
+    }
+
+    /// Floats near every integer up to 2²⁴ in steps that reach each binade's ends, near
+    /// 2²³ (where the rule changes) and at the largest floats, infinities and NaN.
+    #[test]
+    fn exact_floor_and_ceil_are_floor_and_ceil_everywhere() {
+        let check = |x: f32| {
+            let same = |a: f32, b: f32| {
+                a.to_bits() | 0x8000_0000 == b.to_bits() | 0x8000_0000 || (a.is_nan() && b.is_nan())
+            };
+            assert!(same(floor_exact(x), x.floor()), "floor {x:e}");
+            assert!(same(ceil_exact(x), x.ceil()), "ceil {x:e}");
+        };
+        let mut base = 0.5f32;
+        while base < 3.4e38 {
+            for sign in [1.0f32, -1.0] {
+                let mut up = base * sign;
+                let mut down = base * sign;
+                for _ in 0..64 {
+                    check(up);
+                    check(down);
+                    up = up.next_up();
+                    down = down.next_down();
+                }
+            }
+            base *= 1.5;
+        }
+        for x in [
+            8_388_608.0f32,
+            16_777_216.0,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            0.0,
+            -0.0,
+        ] {
+            check(x);
         }
     }
 

@@ -11,6 +11,7 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 use super::uv_rule::{Wrap, placements};
+use crate::imaging::{ceil_exact, floor_exact};
 use crate::mesh::{Mesh, WorldGeometry};
 
 /// One atlas texel with its surface point.
@@ -312,10 +313,10 @@ fn rasterize_band(
         let [a, b, c] = tri.map(|i| geometry.uvs[i as usize] * scale + offset);
         let min = a.min(b).min(c) - Vec2::ONE;
         let max = a.max(b).max(c) + Vec2::ONE;
-        let x_start = min.x.floor().max(0.0) as u32;
-        let x_end = (max.x.ceil() as i64).clamp(0, resolution as i64) as u32;
-        let y_start = (min.y.floor().max(0.0) as u32).max(y0);
-        let y_end = (max.y.ceil() as i64).clamp(0, y1 as i64) as u32;
+        let x_start = floor_exact(min.x).max(0.0) as u32;
+        let x_end = (ceil_exact(max.x) as i64).clamp(0, resolution as i64) as u32;
+        let y_start = (floor_exact(min.y).max(0.0) as u32).max(y0);
+        let y_end = (ceil_exact(max.y) as i64).clamp(0, y1 as i64) as u32;
         let inv_area = 1.0 / (b - a).perp_dot(c - a);
         // Each barycentric times its vertex's altitude is the signed distance to the
         // opposite edge's line. A texel centre farther than 1.5 texels outside any edge

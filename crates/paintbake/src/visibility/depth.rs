@@ -23,6 +23,7 @@ use super::edges::{Edge, covered_run};
 use super::hits::RowSpans;
 use super::{GBuffer, HitBuffer, LayerFaces, PixelHit, pixel_centre};
 use crate::camera::{Camera, Projection};
+use crate::imaging::{ceil_exact, floor_exact};
 use crate::mesh::WorldGeometry;
 
 /// Rows per band of the image that one worker rasterises; bands are the unit of
@@ -32,6 +33,14 @@ const BAND_ROWS: u32 = 16;
 /// The bounding-box width (pixels between its first and last column) from which an
 /// outline's rows are scanned as runs ([`covered_run`]) instead of centre by centre.
 const RUN_MIN_WIDTH: u32 = 8;
+
+/// The most centres on a row of a narrow outline's box (one less than `RUN_MIN_WIDTH`
+/// between its first and last column), the lanes of its test.
+const NARROW: usize = RUN_MIN_WIDTH as usize;
+
+/// Projected triangles per chunk whose joint bounds [`PlaneTriangles::place`] tests before
+/// it places the chunk's triangles one by one.
+const CHUNK_TRIANGLES: usize = 32;
 
 /// A triangle projected onto the image plane: its outline clipped by the near plane, as
 /// fractions of the image's width and height ([`Frame::unit_of_plane`]), and the affine
@@ -57,6 +66,33 @@ pub(super) struct PlaneTriangles {
     /// The triangles that project to an outline (not degenerate, not ignored, not clipped
     /// away, not seen edge-on), in index order.
     triangles: Vec<PlaneTriangle>,
+    /// Per [`CHUNK_TRIANGLES`] consecutive triangles, the bounds of their outlines
+    /// ([`ChunkBounds`]).
+    chunks: Vec<ChunkBounds>,
+}
+
+/// The bounds of a chunk's outlines as fractions of the image, lower and upper corner.
+/// Scaling by a grid's size is monotone, so on any grid they hold the bounds that
+/// [`Frame::place`] finds for each triangle of the chunk: a chunk whose bounds hold no
+/// pixel centre has no triangle that covers one. On a small mip level that is most
+/// chunks, and placing every triangle one by one was most of the level's first-hit
+/// buffer (issue 14).
+#[derive(Clone, Copy)]
+struct ChunkBounds {
+    lo: Vec2,
+    hi: Vec2,
+}
+
+impl ChunkBounds {
+    fn of(triangles: &[PlaneTriangle]) -> Self {
+        let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+        for corner in triangles.iter().flat_map(|p| &p.corners[..p.count]) {
+            // `min` and `max` pass over NaN as `Frame::place`'s own bounds do.
+            lo = lo.min(*corner);
+            hi = hi.max(*corner);
+        }
+        ChunkBounds { lo, hi }
+    }
 }
 
 impl PlaneTriangles {
@@ -72,16 +108,22 @@ impl PlaneTriangles {
             .into_par_iter()
             .filter(|&t| geometry.face_normals[t] != Vec3::ZERO && !ignore.is_some_and(|ig| ig[t]))
             .filter_map(|t| frame.project(geometry, t as u32))
+            .collect::<Vec<_>>();
+        let chunks = triangles
+            .chunks(CHUNK_TRIANGLES)
+            .map(ChunkBounds::of)
             .collect();
         PlaneTriangles {
             camera: *camera,
             triangles,
+            chunks,
         }
     }
 
     /// Bytes on the heap.
     pub(super) fn heap_bytes(&self) -> usize {
         self.triangles.len() * std::mem::size_of::<PlaneTriangle>()
+            + self.chunks.len() * std::mem::size_of::<ChunkBounds>()
     }
 }
 
@@ -300,10 +342,21 @@ impl PlaneTriangles {
             return None;
         }
         let frame = Frame::of(&self.camera, width, height);
+        // Chunk by chunk in index order, so the triangles keep the order the depth test's
+        // ties are broken in.
         let prepared: Vec<Prepared> = self
             .triangles
-            .par_iter()
-            .filter_map(|p| frame.place(p))
+            .par_chunks(CHUNK_TRIANGLES)
+            .zip(&self.chunks)
+            .flat_map_iter(|(triangles, bounds)| {
+                let (lo, hi) = (
+                    frame.pixel_of_unit(bounds.lo),
+                    frame.pixel_of_unit(bounds.hi),
+                );
+                let any = frame.grid_box(lo, hi).is_some();
+                let triangles = if any { triangles } else { &[] };
+                triangles.iter().filter_map(|p| frame.place(p))
+            })
             .collect();
         let bands = height.div_ceil(BAND_ROWS) as usize;
         let mut per_band: Vec<Vec<u32>> = vec![Vec::new(); bands];
@@ -485,14 +538,7 @@ impl Frame {
         if !(lo.is_finite() && hi.is_finite()) {
             return None;
         }
-        // Pixel centres at i + 0.5 inside [lo, hi].
-        let first = |v: f32| (v - 0.5).ceil().max(0.0);
-        let last = |v: f32, n: u32| (v - 0.5).floor().min(n as f32 - 1.0);
-        let (x0, y0) = (first(lo.x), first(lo.y));
-        let (x1, y1) = (last(hi.x, self.width), last(hi.y, self.height));
-        if x0 > x1 || y0 > y1 {
-            return None;
-        }
+        let (x0, y0, x1, y1) = self.grid_box(lo, hi)?;
         Some(Prepared {
             triangle: p.triangle,
             corners,
@@ -503,6 +549,17 @@ impl Frame {
             b: p.b,
             c: p.c,
         })
+    }
+
+    /// The first and last pixel column and row whose centres (at i + 0.5) lie inside the
+    /// pixel-space box `lo`..`hi` and the image, or `None` where no centre does.
+    #[inline]
+    fn grid_box(&self, lo: Vec2, hi: Vec2) -> Option<(f32, f32, f32, f32)> {
+        let first = |v: f32| ceil_exact(v - 0.5).max(0.0);
+        let last = |v: f32, n: u32| floor_exact(v - 0.5).min(n as f32 - 1.0);
+        let (x0, y0) = (first(lo.x), first(lo.y));
+        let (x1, y1) = (last(hi.x, self.width), last(hi.y, self.height));
+        (!(x0 > x1 || y0 > y1)).then_some((x0, y0, x1, y1))
     }
 
     /// Writes the pixels of rows y0..=y1 that `p` covers and is nearest at.
@@ -530,24 +587,40 @@ impl Frame {
         // Narrow outlines test every centre of their box; wider ones take each row's run
         // from where the edges cross it ([`covered_run`]), a few tests per edge and row
         // but none for the box's centres outside the outline.
-        let wide = p.max.0 - p.min.0 >= RUN_MIN_WIDTH;
-        for y in ya..=yb {
-            let row = &mut hits[((y - y0) * self.width) as usize..];
-            let qy = centres.y[y as usize];
-            let row_edges = edges.map(|e| e.along_row(y as f32 + 0.5));
-            if wide {
+        if p.max.0 - p.min.0 >= RUN_MIN_WIDTH {
+            for y in ya..=yb {
+                let row = &mut hits[((y - y0) * self.width) as usize..];
+                let qy = centres.y[y as usize];
+                let row_edges = edges.map(|e| e.along_row(y as f32 + 0.5));
                 if let Some((first, last)) = covered_run(&row_edges, p.min.0, p.max.0) {
                     for x in first..=last {
                         self.depth_test(p, centres.x[x as usize], qy, &mut row[x as usize]);
                     }
                 }
-                continue;
             }
-            let [e0, e1, e2, e3] = row_edges;
-            for x in p.min.0..=p.max.0 {
-                let px = x as f32 + 0.5;
-                if e0.covers(px) & e1.covers(px) & e2.covers(px) & e3.covers(px) {
-                    self.depth_test(p, centres.x[x as usize], qy, &mut row[x as usize]);
+            return;
+        }
+        // A narrow box's row is at most `RUN_MIN_WIDTH` centres, tested together as lanes
+        // that the compiler makes vector instructions of: the same tests and the same
+        // depths, centre by centre, as testing them one at a time.
+        let x0 = p.min.0 as usize;
+        let used = (p.max.0 - p.min.0) as usize + 1;
+        let px: [f32; NARROW] = std::array::from_fn(|i| (x0 + i) as f32 + 0.5);
+        let qx: [f32; NARROW] =
+            std::array::from_fn(|i| centres.x.get(x0 + i).copied().unwrap_or(0.0));
+        for y in ya..=yb {
+            let row = &mut hits[((y - y0) * self.width) as usize + x0..];
+            let qy = centres.y[y as usize];
+            let mut covered = [true; NARROW];
+            for edge in edges.map(|e| e.along_row(y as f32 + 0.5)) {
+                for (covered, &px) in covered.iter_mut().zip(&px) {
+                    *covered &= edge.covers(px);
+                }
+            }
+            let depth: [f32; NARROW] = std::array::from_fn(|i| self.depth_at(p, qx[i], qy));
+            for ((hit, &covered), &z) in row[..used].iter_mut().zip(&covered).zip(&depth) {
+                if covered {
+                    Self::keep_nearer(p, z, hit);
                 }
             }
         }
@@ -557,15 +630,29 @@ impl Frame {
     /// nearer than what the pixel holds (and in front of the eye).
     #[inline(always)]
     fn depth_test(&self, p: &Prepared, qx: f32, qy: f32, hit: &mut PixelHit) {
+        Self::keep_nearer(p, self.depth_at(p, qx, qy), hit);
+    }
+
+    /// The depth along the view axis of `p`'s plane at the image-plane point `(qx, qy)`,
+    /// NaN where the plane lies behind the eye there (which no depth test keeps).
+    #[inline(always)]
+    fn depth_at(&self, p: &Prepared, qx: f32, qy: f32) -> f32 {
         let affine = p.a + p.b * qx + p.c * qy;
-        let z = if self.perspective {
+        if self.perspective {
             if affine <= 0.0 {
-                return;
+                f32::NAN
+            } else {
+                1.0 / affine
             }
-            1.0 / affine
         } else {
             affine
-        };
+        }
+    }
+
+    /// Keeps `p` at `hit` where its depth `z` is nearer than what the pixel holds and in
+    /// front of the eye.
+    #[inline(always)]
+    fn keep_nearer(p: &Prepared, z: f32, hit: &mut PixelHit) {
         if z < hit.t && z >= 0.0 {
             *hit = PixelHit {
                 t: z,
@@ -764,5 +851,126 @@ mod tests {
         let (differ, worst_t) = agreement(&sphere, &camera, 96);
         assert!(differ <= 8, "{differ} of 9216 pixels differ");
         assert!(worst_t < 1e-4, "relative t error {worst_t}");
+    }
+
+    /// The demo vase from one of its views, projected, and a perspective and an
+    /// orthographic camera on a sphere (whose triangles' chunks are long thin rings).
+    fn projected_meshes() -> Vec<PlaneTriangles> {
+        let vase = crate::demo::vase_mesh(48).world();
+        let sphere = crate::demo::uv_sphere(24, 1.0).world();
+        let mut planes: Vec<PlaneTriangles> = crate::demo::demo_views()[..3]
+            .iter()
+            .map(|v| PlaneTriangles::project(&vase, &v.view(64).camera, None))
+            .collect();
+        for projection in [
+            Projection::Perspective { fov_y: 0.9 },
+            Projection::Orthographic { height: 2.5 },
+        ] {
+            let camera = Camera::new(
+                Vec3::new(0.4, 0.7, 3.0),
+                Vec3::ZERO,
+                Vec3::Y,
+                projection,
+                1.0,
+            )
+            .unwrap();
+            planes.push(PlaneTriangles::project(&sphere, &camera, None));
+        }
+        planes
+    }
+
+    /// Skipping the chunks whose bounds hold no pixel centre keeps every triangle that
+    /// placing each one finds, in the same order, at every size of a mip chain and at odd
+    /// sizes; and at small sizes it does skip chunks.
+    #[test]
+    fn chunks_skip_no_triangle_that_covers_a_centre() {
+        let mut skipped = 0;
+        for plane in projected_meshes() {
+            for (width, height) in [
+                (1, 1),
+                (2, 2),
+                (3, 5),
+                (12, 12),
+                (48, 48),
+                (97, 61),
+                (384, 384),
+            ] {
+                let placed = plane.place(width, height).expect("a grid");
+                let one_by_one: Vec<u32> = plane
+                    .triangles
+                    .iter()
+                    .filter_map(|p| placed.frame.place(p))
+                    .map(|p| p.triangle)
+                    .collect();
+                let kept: Vec<u32> = placed.prepared.iter().map(|p| p.triangle).collect();
+                assert_eq!(kept, one_by_one, "at {width}x{height}");
+                skipped += plane
+                    .chunks
+                    .iter()
+                    .filter(|c| {
+                        let frame = &placed.frame;
+                        frame
+                            .grid_box(frame.pixel_of_unit(c.lo), frame.pixel_of_unit(c.hi))
+                            .is_none()
+                    })
+                    .count();
+            }
+        }
+        assert!(skipped > 100, "{skipped} chunks skipped");
+    }
+
+    /// The scan of every placed triangle, narrow ones in lanes, writes exactly what
+    /// testing each centre of its box one by one writes: same pixels, same depths.
+    #[test]
+    fn narrow_outlines_in_lanes_cover_what_centre_by_centre_tests_cover() {
+        let mut narrow = 0;
+        for plane in projected_meshes() {
+            for size in [7, 64, 301] {
+                let placed = plane.place(size, size).expect("a grid");
+                let (frame, centres) = (&placed.frame, &placed.centres);
+                for p in &placed.prepared {
+                    let (y0, y1) = (p.min.1, p.max.1);
+                    let rows = (y1 + 1 - y0) as usize;
+                    let mut lanes = vec![PixelHit::MISS; rows * size as usize];
+                    frame.scan(p, y0, y1, centres, &mut lanes);
+                    // The reference: the box's centres one at a time, as the scan did
+                    // before it took lanes.
+                    let mut alone = vec![PixelHit::MISS; rows * size as usize];
+                    let corners = &p.corners[..p.count];
+                    let area: f32 = (0..p.count)
+                        .map(|i| corners[i].perp_dot(corners[(i + 1) % p.count]))
+                        .sum();
+                    let mut edges = [Edge::EVERYWHERE; 4];
+                    for (i, edge) in edges.iter_mut().enumerate().take(p.count) {
+                        *edge = Edge::new(corners[i], corners[(i + 1) % p.count], area.signum());
+                    }
+                    for y in y0..=y1 {
+                        let row = edges.map(|e| e.along_row(y as f32 + 0.5));
+                        for x in p.min.0..=p.max.0 {
+                            if area != 0.0 && row.iter().all(|e| e.covers(x as f32 + 0.5)) {
+                                let i = ((y - y0) * size + x) as usize;
+                                frame.depth_test(
+                                    p,
+                                    centres.x[x as usize],
+                                    centres.y[y as usize],
+                                    &mut alone[i],
+                                );
+                            }
+                        }
+                    }
+                    let bits = |h: &[PixelHit]| {
+                        h.iter().map(|h| (h.tag, h.t.to_bits())).collect::<Vec<_>>()
+                    };
+                    assert_eq!(
+                        bits(&lanes),
+                        bits(&alone),
+                        "triangle {} at {size}",
+                        p.triangle
+                    );
+                    narrow += (p.max.0 - p.min.0 < RUN_MIN_WIDTH) as usize;
+                }
+            }
+        }
+        assert!(narrow > 1000, "{narrow} narrow outlines");
     }
 }
