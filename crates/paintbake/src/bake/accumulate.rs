@@ -658,7 +658,7 @@ mod tests {
         let faces = crate::visibility::layer_faces(&bvh, &geometry, &view);
         let projection =
             crate::visibility::ViewProjection::new(&geometry, &view, options.visibility, &faces);
-        let prepared = Prepared::new(&input, &geometry, &bvh, &options, faces, &projection);
+        let prepared = Prepared::new(&input, &geometry, &bvh, &options, faces, &projection, None);
         sums.add(0, &prepared, &layout, &geometry, &texels, &bvh, &options);
         let (used, dense) = sums.view_bytes();
         let painted = sums.stats[0].texels;

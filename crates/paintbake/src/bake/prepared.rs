@@ -6,7 +6,7 @@ use super::{BakeOptions, PaintingInput};
 use crate::atlas::Texel;
 use crate::mesh::WorldGeometry;
 use crate::sampling::{GridTaps, ImageSampler};
-use crate::visibility::{LayerFaces, SceneBvh, Sight, ViewProjection, ViewVisibility};
+use crate::visibility::{LayerFaces, SceneBvh, Sight, View, ViewProjection, ViewVisibility};
 
 /// A painting prepared for resampling: its visibility tables and first-hit buffer, a
 /// filtered reader per image, and which triangles it can paint at all.
@@ -26,7 +26,12 @@ pub(super) struct Prepared<'a> {
 
 impl<'a> Prepared<'a> {
     /// Prepares `input` with its layer tables `faces` and its camera's `projection` of the
-    /// mesh, building its first-hit buffer.
+    /// mesh, building its first-hit buffer. The accepted triangles are tested here, or
+    /// given (`accept`): those of a larger image of the same view do, since a smaller
+    /// image's wider half-pixel margin accepts no triangle that a larger one rejects, and
+    /// the table only lets texels be skipped, so accepting more changes no result. A
+    /// painting's mip levels share the largest level's table instead of each testing
+    /// every triangle again.
     pub(super) fn new(
         input: &'a PaintingInput<'a>,
         geometry: &WorldGeometry,
@@ -34,6 +39,7 @@ impl<'a> Prepared<'a> {
         options: &BakeOptions,
         faces: LayerFaces,
         projection: &ViewProjection,
+        accept: Option<Vec<bool>>,
     ) -> Self {
         let visibility = ViewVisibility::with_projection(
             bvh,
@@ -43,7 +49,10 @@ impl<'a> Prepared<'a> {
             faces,
             Some(projection),
         );
-        Self::prepare(input, geometry, options, visibility, projection)
+        match accept {
+            Some(accept) => Self::with_table(input, options, visibility, accept),
+            None => Self::prepare(input, geometry, options, visibility, projection),
+        }
     }
 
     /// Prepares `input` with its visibility already made (the first-hit buffer of the
@@ -65,17 +74,40 @@ impl<'a> Prepared<'a> {
         visibility: ViewVisibility,
         projection: &ViewProjection,
     ) -> Self {
+        let accept = Self::accepted(
+            &visibility.view,
+            &visibility.faces,
+            geometry,
+            options,
+            projection,
+        );
+        Self::with_table(input, options, visibility, accept)
+    }
+
+    /// The triangles whose texels `view` at layer tables `faces` can see at all.
+    pub(super) fn accepted(
+        view: &View,
+        faces: &LayerFaces,
+        geometry: &WorldGeometry,
+        options: &BakeOptions,
+        projection: &ViewProjection,
+    ) -> Vec<bool> {
+        // Sub-samples lie up to half a texel off their triangle, so only single-sample
+        // bakes may drop triangles that project outside the image.
+        let frustum = options.samples_per_edge <= 1;
+        ViewVisibility::accepted_for(view, faces, geometry, frustum, Some(projection))
+    }
+
+    fn with_table(
+        input: &'a PaintingInput<'a>,
+        options: &BakeOptions,
+        visibility: ViewVisibility,
+        accept: Vec<bool>,
+    ) -> Self {
         let grid = (input.view.width, input.view.height);
         let reader =
             |image: &'a crate::imaging::LinearImage| ImageSampler::new(image, grid, options.filter);
         let images = input.images;
-        // Sub-samples lie up to half a texel off their triangle, so only single-sample
-        // bakes may drop triangles that project outside the image.
-        let accept = visibility.accepted_triangles(
-            geometry,
-            options.samples_per_edge <= 1,
-            Some(projection),
-        );
         Prepared {
             grid,
             visibility,

@@ -505,6 +505,19 @@ fn add_levels(
         };
         chain.push((level, images));
     }
+    let level_view = |images: &PaintingImages| {
+        let (width, height) = images.size();
+        View {
+            width,
+            height,
+            ..input.view
+        }
+    };
+    // Every level shares the largest one's accepted triangles (`Prepared::new`).
+    debug_assert!(chain.windows(2).all(|w| w[1].1.size() <= w[0].1.size()));
+    let accept = chain.first().map(|(_, images)| {
+        Prepared::accepted(&level_view(images), faces, geometry, options, projection)
+    });
     let mut targets: Vec<Vec<&mut LevelAtlas>> = chain.iter().map(|_| Vec::new()).collect();
     for atlas in levels
         .iter_mut()
@@ -518,15 +531,10 @@ fn add_levels(
         .par_iter()
         .zip(targets)
         .for_each(|((_, images), targets)| {
-            let (width, height) = images.size();
             let level_input = PaintingInput {
                 name: input.name,
                 role: input.role,
-                view: View {
-                    width,
-                    height,
-                    ..input.view
-                },
+                view: level_view(images),
                 images,
             };
             let prepared = Prepared::new(
@@ -536,6 +544,7 @@ fn add_levels(
                 options,
                 faces.clone(),
                 projection,
+                accept.clone(),
             );
             for l in targets {
                 l.sums

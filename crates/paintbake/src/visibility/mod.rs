@@ -542,12 +542,23 @@ impl ViewVisibility {
         frustum: bool,
         projection: Option<&ViewProjection>,
     ) -> Vec<bool> {
-        let view = &self.view;
+        Self::accepted_for(&self.view, &self.faces, geometry, frustum, projection)
+    }
+
+    /// [`ViewVisibility::accepted_triangles`] of `view` at layer tables `faces`, without
+    /// the rest of its visibility.
+    pub fn accepted_for(
+        view: &View,
+        faces: &LayerFaces,
+        geometry: &WorldGeometry,
+        frustum: bool,
+        projection: Option<&ViewProjection>,
+    ) -> Vec<bool> {
         debug_assert!(projection.is_none_or(|p| p.serves(view)));
         (0..geometry.triangles.len() as u32)
             .into_par_iter()
             .map(|t| {
-                if !self.faces.paintable(t) {
+                if !faces.paintable(t) {
                     return false;
                 }
                 if !frustum {

@@ -123,6 +123,8 @@ mod tests {
             let full = demo.view(200);
             let faces = layer_faces(&bvh, &geometry, &full);
             let projection = ViewProjection::new(&geometry, &full, method, &faces);
+            let largest =
+                ViewVisibility::accepted_for(&full, &faces, &geometry, true, Some(&projection));
             for size in [100, 50, 25, 12, 3, 1] {
                 let view = View {
                     width: size,
@@ -150,6 +152,13 @@ mod tests {
                 assert_eq!(
                     accepted,
                     shared.accepted_triangles(&geometry, true, Some(&projection)),
+                    "{} at {size}",
+                    demo.name
+                );
+                // A smaller level accepts no triangle the largest rejects, so the levels
+                // may share the largest one's table (`bake::prepared::Prepared::new`).
+                assert!(
+                    accepted.iter().zip(&largest).all(|(&a, &l)| l || !a),
                     "{} at {size}",
                     demo.name
                 );
