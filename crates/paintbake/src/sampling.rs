@@ -128,6 +128,14 @@ pub struct GridTaps {
 }
 
 impl GridTaps {
+    /// The index on a `grid` of pixels of the top-left tap of a sight at `uv` (as
+    /// [`GridTaps::new`] finds it, for [`ImageSampler::prefetch`]).
+    #[inline(always)]
+    pub fn top_left(uv: Vec2, grid: (u32, u32)) -> usize {
+        let [(x, y, _), ..] = crate::imaging::bilinear_taps(grid.0, grid.1, uv);
+        y as usize * grid.0 as usize + x as usize
+    }
+
     /// The taps of `sight` on a `grid` of pixels, as [`LinearImage::sample_bilinear_taps`]
     /// weighs them.
     #[inline]
@@ -167,6 +175,41 @@ impl ImageSampler<'_> {
             self.sample(sight, footprint)
         }
     }
+}
+
+impl ImageSampler<'_> {
+    /// Asks the CPU to fetch the two rows of pixels that [`ImageSampler::sample_with`]
+    /// will read for a sight whose top-left tap on the view's grid is `index` (a pixel
+    /// index, [`GridTaps::top_left`]). The resampling loop reads the paintings where the
+    /// atlas's texels project, which is no order the hardware's prefetcher follows, and
+    /// waited on those reads more than on anything else; a hint only, it changes no value.
+    #[inline(always)]
+    pub fn prefetch(&self, index: usize) {
+        if !(self.same_grid && self.filter == PaintingFilter::Bilinear) {
+            return;
+        }
+        let pixels = &self.base.pixels;
+        let below = index + self.base.width as usize;
+        for i in [index, below] {
+            if let Some(pixel) = pixels.get(i) {
+                prefetch_line(pixel);
+            }
+        }
+    }
+}
+
+/// A prefetch hint for the cache line holding `value`.
+#[inline(always)]
+pub fn prefetch_line<T>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is a hint that never faults, and the pointer comes from a
+    // reference, so it is valid besides.
+    unsafe {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        _mm_prefetch::<_MM_HINT_T0>((value as *const T).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = value;
 }
 
 /// The usable tap with the largest bilinear weight.

@@ -191,6 +191,17 @@ fn base_tile_portable(
         let in_batch = k % SIGHT_BATCH_TEXELS;
         if in_batch == 0 {
             batch_sights(painting, tile, k, &mut sights);
+            for ahead in 0..PREFETCH_TEXELS {
+                prefetch_shades(painting, &sights, ahead * per, per);
+            }
+        }
+        prefetch_shades(painting, &sights, (in_batch + PREFETCH_TEXELS) * per, per);
+        // The sums are read in order, but among the shade rows the loop now asks for,
+        // the hardware's own prefetch of them no longer kept up.
+        for level in sums.iter() {
+            if let Some(sum) = level.get(k + PREFETCH_TEXELS) {
+                crate::sampling::prefetch_line(sum);
+            }
         }
         if !painting.accept[texel.triangle as usize] {
             continue;
@@ -240,6 +251,24 @@ fn base_tile_portable(
         painted_texels += painted as usize;
     }
     painted_texels
+}
+
+/// How many texels ahead of the one it resamples the base tile loop asks for the pixels
+/// of their sights ([`prefetch_shades`]) and for their sums. On the 512² demo bake,
+/// sixteen alternating bench runs: bake stage 0.182 → 0.172 s, 0.330 → 0.310 core-s
+/// (medians); the shade images' prefetch alone moved the wait to the sums.
+const PREFETCH_TEXELS: usize = 8;
+
+/// Prefetches the shade images' pixels for the sights `sights[first..first + count]`
+/// (those present).
+#[inline(always)]
+fn prefetch_shades(painting: &Prepared, sights: &[Option<Sight>], first: usize, count: usize) {
+    for sight in sights.iter().skip(first).take(count).flatten() {
+        let index = GridTaps::top_left(sight.uv, painting.grid);
+        for (_, image) in &painting.shades {
+            image.prefetch(index);
+        }
+    }
 }
 
 /// Texels per batch of sights: the sights of a batch's sample points are made together,
