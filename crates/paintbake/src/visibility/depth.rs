@@ -271,6 +271,13 @@ impl HitBuffer {
     }
 }
 
+/// Whether the scan may run its AVX2 build ([`Placed::scan_band`]): a CPU with AVX2 and
+/// FMA (the standard library caches the answer).
+#[cfg(target_arch = "x86_64")]
+fn wide_scan() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
 /// A camera's triangles placed on one pixel grid and sorted into bands of rows, ready to
 /// be scanned band by band.
 struct Placed {
@@ -323,6 +330,29 @@ impl Placed {
     /// the nearest triangle and its depth along the view axis (`PixelHit::t`, not yet
     /// the distance along the ray), misses elsewhere.
     fn scan_band(&self, band: usize) -> Vec<PixelHit> {
+        #[cfg(target_arch = "x86_64")]
+        if wide_scan() {
+            // SAFETY: `wide_scan` holds only where the CPU has AVX2 and FMA, every feature
+            // `scan_band_avx2` is compiled for.
+            return unsafe { self.scan_band_avx2(band) };
+        }
+        self.scan_band_portable(band)
+    }
+
+    /// [`Placed::scan_band`] compiled for AVX2 and FMA: the narrow outlines' eight lanes
+    /// in one register, and VEX-encoded code. The same operations in the same order
+    /// (Rust never fuses a multiply and an add), so the same buffer to the bit, which the
+    /// test `the_avx2_scan_is_the_portable_scan_to_the_bit` checks. One thread, `cargo
+    /// bench --bench kernels -- first_hit_buffer`: 10k triangles at 256² 2.72 → 2.24 ms,
+    /// the low-poly vase at 1024² 4.10 → 3.47 ms.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn scan_band_avx2(&self, band: usize) -> Vec<PixelHit> {
+        self.scan_band_portable(band)
+    }
+
+    #[inline(always)]
+    fn scan_band_portable(&self, band: usize) -> Vec<PixelHit> {
         let y0 = band as u32 * BAND_ROWS;
         let y1 = (y0 + BAND_ROWS).min(self.frame.height) - 1;
         let mut hits = vec![PixelHit::MISS; ((y1 + 1 - y0) * self.frame.width) as usize];
@@ -563,6 +593,7 @@ impl Frame {
     }
 
     /// Writes the pixels of rows y0..=y1 that `p` covers and is nearest at.
+    #[inline(always)]
     fn scan(&self, p: &Prepared, y0: u32, y1: u32, centres: &PixelCentres, hits: &mut [PixelHit]) {
         let (ya, yb) = (p.min.1.max(y0), p.max.1.min(y1));
         if ya > yb {
@@ -917,6 +948,33 @@ mod tests {
             }
         }
         assert!(skipped > 100, "{skipped} chunks skipped");
+    }
+
+    /// The AVX2 build of the scan makes every band of every buffer the portable build
+    /// makes, to the bit. On an x86-64 CPU without AVX2 and FMA the test refuses to pass
+    /// instead of comparing a build with itself.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_scan_is_the_portable_scan_to_the_bit() {
+        assert!(
+            wide_scan(),
+            "this CPU has no AVX2 and FMA: the AVX2 scan cannot be compared here"
+        );
+        let bits = |h: &[PixelHit]| h.iter().map(|h| (h.tag, h.t.to_bits())).collect::<Vec<_>>();
+        let mut covered = 0;
+        for plane in projected_meshes() {
+            for size in [5, 64, 333] {
+                let placed = plane.place(size, size).expect("a grid");
+                for band in 0..placed.per_band.len() {
+                    let portable = placed.scan_band_portable(band);
+                    // SAFETY: the CPU has AVX2 and FMA (asserted above).
+                    let wide = unsafe { placed.scan_band_avx2(band) };
+                    assert_eq!(bits(&portable), bits(&wide), "band {band} at {size}");
+                    covered += portable.iter().filter(|h| !h.is_miss()).count();
+                }
+            }
+        }
+        assert!(covered > 100_000, "{covered} pixels covered");
     }
 
     /// The scan of every placed triangle, narrow ones in lanes, writes exactly what
