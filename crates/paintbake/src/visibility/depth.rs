@@ -104,10 +104,16 @@ impl PlaneTriangles {
     ) -> Self {
         // Projection reads only the camera's part of the frame, never its pixel grid.
         let frame = Frame::of(camera, 1, 1);
+        // Each vertex in camera space once, rather than once per triangle that has it.
+        let camera_space: Vec<Vec3> = geometry
+            .positions
+            .par_iter()
+            .map(|&p| frame.to_camera(p))
+            .collect();
         let triangles = (0..geometry.triangles.len())
             .into_par_iter()
             .filter(|&t| geometry.face_normals[t] != Vec3::ZERO && !ignore.is_some_and(|ig| ig[t]))
-            .filter_map(|t| frame.project(geometry, t as u32))
+            .filter_map(|t| frame.project(&camera_space, geometry.triangles[t], t as u32))
             .collect::<Vec<_>>();
         let chunks = triangles
             .chunks(CHUNK_TRIANGLES)
@@ -491,12 +497,11 @@ impl Frame {
         Vec3::new(d.dot(self.right), d.dot(self.up), d.dot(self.forward))
     }
 
-    /// The triangle's outline on the image plane and its depth plane; `None` when it is
-    /// clipped away or seen edge-on. Reads nothing of the frame's pixel grid.
-    fn project(&self, geometry: &WorldGeometry, t: u32) -> Option<PlaneTriangle> {
-        let tri = geometry.triangles[t as usize];
-        let world = tri.map(|i| geometry.positions[i as usize]);
-        let cam = world.map(|p| self.to_camera(p));
+    /// Triangle `t` (corners `tri`, whose camera-space positions `camera_space` holds)
+    /// as its outline on the image plane and its depth plane; `None` when it is clipped
+    /// away or seen edge-on. Reads nothing of the frame's pixel grid.
+    fn project(&self, camera_space: &[Vec3], tri: [u32; 3], t: u32) -> Option<PlaneTriangle> {
+        let cam = tri.map(|i| camera_space[i as usize]);
         // Clip against z ≥ near (perspective) or z ≥ 0 (orthographic: rays start on the
         // eye plane and go forward).
         let near = if self.perspective { self.near } else { 0.0 };

@@ -47,9 +47,17 @@ impl ViewProjection {
                     .then(|| PlaneTriangles::project(geometry, &view.camera, Some(&faces.ignore)))
             },
             || {
-                (0..geometry.triangles.len() as u32)
-                    .into_par_iter()
-                    .map(|t| corner_bounds(&view.camera, geometry, t))
+                // Each vertex projected once rather than once per triangle that has it
+                // (six, on a closed mesh): the same projections, so the same bounds.
+                let corners: Vec<Option<Vec2>> = geometry
+                    .positions
+                    .par_iter()
+                    .map(|&p| view.camera.project(p).map(|q| q.uv))
+                    .collect();
+                geometry
+                    .triangles
+                    .par_iter()
+                    .map(|tri| bounds_of(tri.map(|v| corners[v as usize])))
                     .collect()
             },
         );
@@ -76,13 +84,22 @@ impl ViewProjection {
 /// coordinates; the whole plane when a corner lies behind the eye, where the bounds say
 /// nothing and the per-texel test decides.
 pub(super) fn corner_bounds(camera: &Camera, geometry: &WorldGeometry, t: u32) -> [Vec2; 2] {
+    bounds_of(
+        geometry.triangles[t as usize]
+            .map(|v| camera.project(geometry.positions[v as usize]).map(|q| q.uv)),
+    )
+}
+
+/// [`corner_bounds`] of a triangle whose corners project to `corners` (`None` behind the
+/// eye).
+fn bounds_of(corners: [Option<Vec2>; 3]) -> [Vec2; 2] {
     let mut lo = Vec2::splat(f32::INFINITY);
     let mut hi = Vec2::splat(f32::NEG_INFINITY);
-    for &v in &geometry.triangles[t as usize] {
-        match camera.project(geometry.positions[v as usize]) {
-            Some(p) => {
-                lo = lo.min(p.uv);
-                hi = hi.max(p.uv);
+    for corner in corners {
+        match corner {
+            Some(uv) => {
+                lo = lo.min(uv);
+                hi = hi.max(uv);
             }
             None => return [Vec2::NEG_INFINITY, Vec2::INFINITY],
         }
