@@ -412,6 +412,29 @@ impl PlaneTriangles {
     }
 }
 
+impl Prepared {
+    /// The outline's four coverage tests, `None` for an outline without area (which
+    /// covers no centre). A triangle's outline is padded with an edge that covers
+    /// everything, so every pixel takes the same four tests, without a branch per edge.
+    #[inline(always)]
+    fn edges(&self) -> Option<[Edge; 4]> {
+        // Orientation of the outline in pixel space, so "inside" is the same side of
+        // every edge whichever way the triangle winds.
+        let corners = &self.corners[..self.count];
+        let area: f32 = (0..self.count)
+            .map(|i| corners[i].perp_dot(corners[(i + 1) % self.count]))
+            .sum();
+        if area == 0.0 {
+            return None;
+        }
+        let mut edges = [Edge::EVERYWHERE; 4];
+        for (i, edge) in edges.iter_mut().enumerate().take(self.count) {
+            *edge = Edge::new(corners[i], corners[(i + 1) % self.count], area.signum());
+        }
+        Some(edges)
+    }
+}
+
 /// The camera's frame and the pixel grid, for projecting and scanning.
 struct Frame {
     eye: Vec3,
@@ -604,22 +627,9 @@ impl Frame {
         if ya > yb {
             return;
         }
-        // Orientation of the outline in pixel space, so "inside" is the same side of
-        // every edge whichever way the triangle winds.
-        let corners = &p.corners[..p.count];
-        let area: f32 = (0..p.count)
-            .map(|i| corners[i].perp_dot(corners[(i + 1) % p.count]))
-            .sum();
-        if area == 0.0 {
+        let Some(edges) = p.edges() else {
             return;
-        }
-        let sign = area.signum();
-        // A triangle's outline is padded with an edge that covers everything, so every
-        // pixel takes the same four tests, without a branch per edge.
-        let mut edges = [Edge::EVERYWHERE; 4];
-        for (i, edge) in edges.iter_mut().enumerate().take(p.count) {
-            *edge = Edge::new(corners[i], corners[(i + 1) % p.count], sign);
-        }
+        };
         // Narrow outlines test every centre of their box; wider ones take each row's run
         // from where the edges cross it ([`covered_run`]), a few tests per edge and row
         // but none for the box's centres outside the outline.
@@ -720,21 +730,29 @@ mod tests {
         (differ, worst_t)
     }
 
-    #[test]
-    fn rasterised_buffer_matches_ray_casts() {
-        let sphere = crate::demo::uv_sphere(24, 1.0).world();
-        for projection in [
+    /// A perspective and an orthographic camera looking at the unit sphere from outside.
+    fn sphere_cameras() -> [Camera; 2] {
+        [
             Projection::Perspective { fov_y: 0.9 },
             Projection::Orthographic { height: 2.5 },
-        ] {
-            let camera = Camera::new(
+        ]
+        .map(|projection| {
+            Camera::new(
                 Vec3::new(0.4, 0.7, 3.0),
                 Vec3::ZERO,
                 Vec3::Y,
                 projection,
                 1.0,
             )
-            .unwrap();
+            .unwrap()
+        })
+    }
+
+    #[test]
+    fn rasterised_buffer_matches_ray_casts() {
+        let sphere = crate::demo::uv_sphere(24, 1.0).world();
+        for camera in sphere_cameras() {
+            let projection = camera.projection;
             let (differ, worst_t) = agreement(&sphere, &camera, 128);
             // Only pixel centres exactly on a shared edge may pick the other face.
             assert!(
@@ -898,18 +916,7 @@ mod tests {
             .iter()
             .map(|v| PlaneTriangles::project(&vase, &v.view(64).camera, None))
             .collect();
-        for projection in [
-            Projection::Perspective { fov_y: 0.9 },
-            Projection::Orthographic { height: 2.5 },
-        ] {
-            let camera = Camera::new(
-                Vec3::new(0.4, 0.7, 3.0),
-                Vec3::ZERO,
-                Vec3::Y,
-                projection,
-                1.0,
-            )
-            .unwrap();
+        for camera in sphere_cameras() {
             planes.push(PlaneTriangles::project(&sphere, &camera, None));
         }
         planes
@@ -999,18 +1006,11 @@ mod tests {
                     // The reference: the box's centres one at a time, as the scan did
                     // before it took lanes.
                     let mut alone = vec![PixelHit::MISS; rows * size as usize];
-                    let corners = &p.corners[..p.count];
-                    let area: f32 = (0..p.count)
-                        .map(|i| corners[i].perp_dot(corners[(i + 1) % p.count]))
-                        .sum();
-                    let mut edges = [Edge::EVERYWHERE; 4];
-                    for (i, edge) in edges.iter_mut().enumerate().take(p.count) {
-                        *edge = Edge::new(corners[i], corners[(i + 1) % p.count], area.signum());
-                    }
+                    let edges = p.edges().unwrap_or([Edge::EVERYWHERE; 4]);
                     for y in y0..=y1 {
                         let row = edges.map(|e| e.along_row(y as f32 + 0.5));
                         for x in p.min.0..=p.max.0 {
-                            if area != 0.0 && row.iter().all(|e| e.covers(x as f32 + 0.5)) {
+                            if p.edges().is_some() && row.iter().all(|e| e.covers(x as f32 + 0.5)) {
                                 let i = ((y - y0) * size + x) as usize;
                                 frame.depth_test(
                                     p,
