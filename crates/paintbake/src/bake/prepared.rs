@@ -49,25 +49,21 @@ impl<'a> Prepared<'a> {
             faces,
             Some(projection),
         );
-        match accept {
-            Some(accept) => Self::with_table(input, options, visibility, accept),
-            None => Self::prepare(input, geometry, options, visibility, projection),
-        }
+        let accept = accept.unwrap_or_else(|| {
+            Self::accepted(
+                &input.view,
+                &visibility.faces,
+                geometry,
+                options,
+                projection,
+            )
+        });
+        Self::with_table(input, options, visibility, accept)
     }
 
     /// Prepares `input` with its visibility already made (the first-hit buffer of the
     /// pass that found the seen triangles) from its camera's `projection` of the mesh.
     pub(super) fn with_visibility(
-        input: &'a PaintingInput<'a>,
-        geometry: &WorldGeometry,
-        options: &BakeOptions,
-        visibility: ViewVisibility,
-        projection: &ViewProjection,
-    ) -> Self {
-        Self::prepare(input, geometry, options, visibility, projection)
-    }
-
-    fn prepare(
         input: &'a PaintingInput<'a>,
         geometry: &WorldGeometry,
         options: &BakeOptions,
@@ -98,6 +94,7 @@ impl<'a> Prepared<'a> {
         ViewVisibility::accepted_for(view, faces, geometry, frustum, Some(projection))
     }
 
+    /// The prepared painting of `input` with its visibility and accepted triangles.
     fn with_table(
         input: &'a PaintingInput<'a>,
         options: &BakeOptions,
